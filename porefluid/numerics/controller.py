@@ -16,6 +16,7 @@ from ..scenario.schema import Scenario
 from .coupled_step import (
     History,
     SimulationError,
+    SolverMemory,
     StepResult,
     check_finite,
     coupled_step,
@@ -102,12 +103,12 @@ class Simulation:
         scene, problem, num = self.scene, self.problem, self.scene.numerics
         n_cells = problem.grid.n_cells
         zero = np.zeros(n_cells)
-        log_phi = (np.full(n_cells, problem.log_initial_packing) if scene.scenario.model.packing_evolution
-                   else None)
+        log_phi = np.full(n_cells, problem.log_initial_packing) if scene.model.packing_evolution else None
         history = History(zero, zero, log_phi, log_phi)
         t, penetration, speed = 0.0, 0.0, scene.impact_speed
         acceleration = problem.gravity if scene.coupled else 0.0
-        previous, dt_previous, slope = None, None, None
+        previous, dt_previous = None, None
+        memory = SolverMemory()
 
         trajectory, extremes = TrajectoryTracker(), ExtremesTracker()
         probes = (ProbeTracker(scene.scenario.output.probes, problem.grid.interpolation_matrix(
@@ -136,11 +137,11 @@ class Simulation:
             ratio = None if (dt_previous is None or num.time_order == 1) else dt / dt_previous
             coefficients = bdf_coefficients(num.time_order, ratio)
             result: StepResult = coupled_step(problem, penetration, speed, acceleration, previous, dt, coefficients,
-                                              history, slope)
+                                              history, memory)
             check_finite(result, scene.name, t, dt)
             previous, old_time, old_speed = (penetration, speed), t, speed
             t, penetration, speed, acceleration = t + dt, result.penetration, result.speed, result.acceleration
-            solution, slope = result.solution, result.slope
+            solution = result.solution
             history = history.advanced(solution.pressure, solution.log_packing)
             dt_previous = dt
             step += 1
@@ -151,10 +152,17 @@ class Simulation:
                               acceleration=acceleration, contact_radius=solution.contact_radius,
                               contact_pressure=solution.contact_pressure, pressure=solution.pressure,
                               log_packing_fraction=solution.log_packing, coupling_iterations=result.evaluations,
-                              cavitating_cells=solution.cavitating_cells)
+                              cavitating_cells=solution.cavitating_cells, pressure_force=solution.pressure_force)
             for tracker in observers:
                 tracker.handle(state)
-            if scene.coupled and speed < num.stop_speed:
+            if penetration >= problem.bottom_depth:
+                # The container's bottom: the sphere stops there (its tip cannot go below it).
+                stop_reason = "bottom"
+                stop_time = old_time + (problem.bottom_depth - previous[0]) / (penetration - previous[0]) * dt
+                break
+            # Stopped: slow, and braking hard enough to come to rest within half the time it has run
+            # (a sphere that sinks steadily below the stop speed is not stopped).
+            if scene.coupled and speed < num.stop_speed and acceleration < 0.0 and speed < -0.5 * acceleration * t:
                 stop_reason = "stopped"
                 stop_time = stop_crossing(old_time, old_speed, speed, dt, num.stop_speed)
                 break
@@ -162,6 +170,7 @@ class Simulation:
         for tracker in observers:
             tracker.finish(state)
         diagnostics = {"stop_reason": stop_reason, "n_steps": step, "wall_time": time.perf_counter() - wall_start,
+                       "closure_refreshes": memory.refreshes, "stiff_steps": memory.stiff_steps,
                        "coupling_evaluations": evaluations, "max_coupling_evaluations": most_evaluations,
                        "min_time_step_used": float(min(steps_used)) if steps_used else math.nan,
                        "n_distinct_time_steps": len(steps_used)}
@@ -171,7 +180,9 @@ class Simulation:
         scene, problem = self.scene, self.problem
         arrays = trajectory.arrays()
         max_penetration = float(arrays["penetration"].max())
-        if math.isfinite(stop_time):
+        if diagnostics["stop_reason"] == "bottom":
+            max_penetration = problem.bottom_depth
+        elif math.isfinite(stop_time):
             # The run ends on the step after U fell below the stop speed; its
             # penetration overshoots the stop by up to stop_speed * dt (first
             # order in dt); at the interpolated stop time it is second order.
@@ -183,7 +194,8 @@ class Simulation:
             stop_time=float(stop_time), peak_pressure=float(extremes.peak),
             min_pressure=float(extremes.minimum[0]), max_pressure=float(extremes.maximum[0]),
             peak_contact_pressure=float(contact[np.argmax(np.abs(contact))]),
-            final_speed=float(arrays["velocity"][-1]), final_time=float(arrays["time"][-1]))
+            final_speed=float(arrays["velocity"][-1]), final_time=float(arrays["time"][-1]),
+            stop_reason=diagnostics["stop_reason"])
         op = problem.operator
         diagnostics.update({
             "end_time": scene.numerics.end_time, "max_time_step": scene.numerics.max_time_step,
@@ -192,6 +204,7 @@ class Simulation:
             "solve_time": op.solve_time,
             "max_cavitating_cells": int(arrays["cavitating_cells"].max()) if len(arrays["cavitating_cells"]) else 0,
             "shape_factor": problem.shape_factor, "n_cells": problem.grid.n_cells,
+            "model_preset": scene.model.preset, "geometry": scene.model.geometry,
             "pressure_model": scene.numerics.pressure_model,
             "pressure_model_reason": scene.numerics.pressure_model_reason,
             "time_order": scene.numerics.time_order})

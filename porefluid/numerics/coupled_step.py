@@ -1,27 +1,52 @@
-"""One implicit step of the coupled pore pressure and sphere motion.
+"""One implicit step of the coupled pore pressure, packing and sphere motion.
 
-From t_n to t_{n+1} with BDF coefficients (c1, c2, c3): for a trial speed
-U^{n+1} the penetration follows from the same BDF formula, then the shear-rate
-kernel, the packing (when it evolves), the pore pressure (one solve of the
-operator) and the contact force; the residual of Newton's law in BDF form is
-driven to zero in U^{n+1} (:func:`solve_speed`), so the coupling is fully implicit.
+From t_n to t_{n+1} with BDF coefficients (c1, c2, c3) the unknowns are the
+new speed U (the penetration follows from the same BDF formula) and the pore
+pressure; the packing is eliminated cell by cell.  The residuals are the
+pressure equation of each operator in use and Newton's law in BDF form::
+
+    R_P = (c2 P^n - c3 P^{n-1}) M / dt + V S(P, U) - ((c1/dt) M + K) P
+    R_U = c1 U - (c2 U^n - c3 U^{n-1}) - dt a(delta(U), U, P)
+
+A chord--Newton iteration drives both to zero: the pressure block with a
+factor of (c1/dt) M + K [+ diag(-V dS/dP), refreshed when the dilatancy
+closure makes the iteration slow], Newton's law through the pressure's linear
+response to U (a second right-hand side, solved once a step), so the coupling
+is fully implicit at a few solves a step.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from typing import Callable
+from dataclasses import dataclass, field
+
+import logging
 
 import numpy as np
-from scipy import optimize
 
-from .operator import contact_closed_fraction
-from .problem import DiscreteProblem
+from ..physics.dilatancy import equilibrium_packing, equilibrium_packing_slope, grain_stress
+from .problem import DiscreteProblem, Geometry
+
+logger = logging.getLogger(__name__)
 
 #: Newton iterations of the per-cell packing update, and their tolerance on ln(phi).
 PACKING_ITERATIONS = 50
 PACKING_TOLERANCE = 1e-14
+#: A chord iteration whose correction shrinks by less than this factor asks for fresh factors.
+SLOW_CONTRACTION = 0.1
+#: Fresh factors a step may ask for before the iteration gives up.
+MAX_REFRESHES = 8
+BLOCK_CLOSURE = False
+#: Halvings of a Newton step the backtracking tries.
+LINE_SEARCH_HALVINGS = 8
+#: Iterates the Anderson mixing remembers.
+ANDERSON_DEPTH = 3
+#: Iterations the lattice (factors without the closure) gets before the closure goes into the factors.
+LATTICE_PATIENCE = 12
+#: How the cut operator meets a pressure-dependent source away from the first contact.
+LATTICE_MODE_WITH_CLOSURE = "lattice"
+#: A contact radius below this many core cells is solved with the exact operator, not the lattice.
+EXACT_CONTACT_CELLS = 8
 
 
 class SimulationError(RuntimeError):
@@ -45,14 +70,30 @@ class History:
         return History(pressure, self.pressure, log_packing, self.log_packing)
 
 
+@dataclass
+class SolverMemory:
+    """What one step hands the next: the closure diagonal in the factors, the last fields (warm start)."""
+
+    closure_diagonal: np.ndarray | None = None
+    closure_tag: int = 0
+    members: tuple = ()
+    fields: list = field(default_factory=list)
+    older_members: tuple = ()
+    older_fields: list = field(default_factory=list)
+    last_step: float = 0.0
+    refreshes: int = 0             # factor rebuilds for the closure, over the run
+    stiff_steps: int = 0           # steps whose closure needed its diagonal in the factors
+
+
 @dataclass(frozen=True)
 class PressureSolution:
-    """The fields at t_{n+1} for one trial speed."""
+    """The fields at t_{n+1} and what the sphere feels from them."""
 
     pressure: np.ndarray           # excess pore pressure per cell, Pa
     log_packing: np.ndarray | None  # ln(phi) per cell, when the packing evolves
     contact_radius: float          # m
-    contact_pressure: float        # P averaged over the contact disc, Pa
+    contact_pressure: float        # P averaged over the sphere's leading surface, Pa
+    pressure_force: float          # the pore pressure's force on the wetted surface, N (up positive)
     cavitating_cells: int          # cells held at the fluid's lowest pressure
 
 
@@ -64,141 +105,416 @@ class StepResult:
     penetration: float
     acceleration: float
     solution: PressureSolution
-    evaluations: int               # pressure solves of the coupling
-    slope: float | None            # d(residual)/dU at the root, the next step's first secant slope
+    evaluations: int               # chord iterations of the step
 
 
-def _packing_update(problem: DiscreteProblem, rate_constant: np.ndarray, coefficients, history: History):
-    """ln(phi)^{n+1} from the BDF form of d ln(phi)/dt = -alpha gammadot (phi - phi_c), and the source.
+class Source:
+    """The pore-pressure source V S of one trial state (per cell) and its derivatives."""
 
-    A monotone scalar equation per cell, solved by Newton; the source is then
-    exactly the discrete rate of ln(phi), so that without drainage
-    chi (1 - phi0) P = ln(phi / phi0) holds to round-off (the gas-state law).
-    """
-    c1, c2, c3 = coefficients
-    phi_c = problem.scene.medium.critical_packing_fraction
-    remainder = c2 * history.log_packing - (c3 * history.previous_log_packing if c3 else 0.0)
-    log_phi = history.log_packing.copy()
-    for _ in range(PACKING_ITERATIONS):
-        phi = np.exp(log_phi)
-        residual = c1 * log_phi - remainder + rate_constant * (phi - phi_c)
-        update = residual / (c1 + rate_constant * phi)
-        log_phi -= update
-        if np.max(np.abs(update)) < PACKING_TOLERANCE:
-            break
-    return log_phi, remainder
+    def __init__(self, problem: DiscreteProblem, geometry: Geometry, speed: float, dt: float, coefficients,
+                 history: History):
+        medium, model = problem.scene.medium, problem.model
+        self.problem = problem
+        volumes = problem.grid.cell_volumes
+        open_fraction = 1.0 - geometry.cover.cells.ravel() if problem.moving_sphere else np.ones_like(volumes)
+        self.active = np.flatnonzero(geometry.zone > 0.0)
+        idx = self.active
+        self.bed_volume = volumes[idx] * open_fraction[idx]
+        a = geometry.contact_radius
+        rate = problem.shape_factor * abs(speed) / a if a > 0.0 else 0.0
+        # gammadot averaged over each cell's bed: N |U| / a x (sheared volume / bed volume).
+        self.shear_rate = rate * np.minimum(geometry.zone[idx] / np.maximum(open_fraction[idx], 1e-300), 1.0)
+        self.speed = speed
+        self.alpha = model.dilatancy_constant
+        self.evolving = model.packing_evolution
+        self.closure = problem.pressure_dependent_source
+        self.phi_c = medium.critical_packing_fraction
+        self.viscosity = medium.viscosity
+        self.packing_excess = medium.packing_excess
+        # The least stress sheared grains carry, collisional and viscous: rho_p d^2 gammadot^2 + eta gammadot.
+        self.collisional_stress = (problem.collisional_density * self.shear_rate + medium.viscosity) * self.shear_rate
+        self.dt, (self.c1, c2, c3) = dt, coefficients
+        if self.evolving:
+            self.remainder = c2 * history.log_packing - (c3 * history.previous_log_packing if c3 else 0.0)
+            self._guess = history.log_packing[idx].copy()
+
+    def evaluate(self, pressure: np.ndarray):
+        """(S, -dS/dP, dS/dU, ln(phi)) on the active cells, per unit volume of bed (ln(phi) None if frozen)."""
+        if not self.evolving:
+            rate = -self.alpha * self.shear_rate * self.packing_excess
+            return rate, np.zeros_like(rate), (rate / self.speed if self.speed else rate * 0.0), None
+        idx, dt, c1, alpha = self.active, self.dt, self.c1, self.alpha
+        remainder = self.remainder[idx]
+        k = dt * alpha * self.shear_rate
+        if self.closure:
+            stress, stress_slope = grain_stress(self.problem.geostatic_stress[idx] - pressure[idx],
+                                                self.collisional_stress)
+            phi_eq = equilibrium_packing(self.phi_c, self.viscosity, self.shear_rate, stress)
+        else:
+            phi_eq = self.phi_c
+        x = self._guess
+        for _ in range(PACKING_ITERATIONS):
+            phi = np.exp(x)
+            update = (c1 * x - remainder + k * (phi - phi_eq)) / (c1 + k * phi)
+            x = x - update
+            if np.max(np.abs(update), initial=0.0) < PACKING_TOLERANCE:
+                break
+        self._guess = x
+        phi = np.exp(x)
+        # The source is exactly the discrete rate of ln(phi), so that without
+        # drainage chi (1 - phi0) P = ln(phi / phi0) holds to round-off (the gas-state law).
+        rate = (c1 * x - remainder) / dt
+        d_rate_d_shear = -c1 * alpha * (phi - phi_eq) / (c1 + k * phi)
+        by_speed = d_rate_d_shear * self.shear_rate / self.speed if self.speed else 0.0 * rate
+        stiffness = np.zeros_like(rate)
+        if self.closure:
+            slope = equilibrium_packing_slope(self.phi_c, self.viscosity, self.shear_rate, stress) * stress_slope
+            # -d rate/dP = c1 alpha gammadot (d phi_eq / d sigma') / (c1 + k phi) >= 0.
+            stiffness = c1 * alpha * self.shear_rate * slope / (c1 + k * phi)
+        return rate, stiffness, by_speed, x
+
+    def scatter(self, values, bed_volume: np.ndarray | None = None) -> np.ndarray:
+        """Per-unit-bed quantities of the active cells times a bed volume per cell (default: at this state)."""
+        full = np.zeros(self.problem.grid.n_cells)
+        full[self.active] = values * (self.bed_volume if bed_volume is None else bed_volume[self.active])
+        return full
+
+    def log_packing(self, active_values) -> np.ndarray | None:
+        if not self.evolving:
+            return None
+        full = self.remainder / self.c1  # cells outside the zone: d ln(phi)/dt = 0
+        full[self.active] = active_values
+        return full
 
 
-def pressure_solution(problem: DiscreteProblem, speed: float, penetration: float, dt: float,
-                      coefficients, history: History) -> PressureSolution:
-    """Pore pressure (and packing) at t_{n+1} for a trial speed and penetration."""
-    medium = problem.scene.medium
-    a, shear_rate = problem.shear_rate(speed, penetration)
-    alpha = medium.dilatancy_constant
-    log_phi = None
-    if problem.scene.scenario.model.packing_evolution:
-        log_phi, remainder = _packing_update(problem, dt * alpha * shear_rate, coefficients, history)
-        source = (coefficients[0] * log_phi - remainder) / dt  # = d ln(phi)/dt = -alpha gammadot (phi - phi_c)
-    else:
-        source = -alpha * shear_rate * medium.packing_excess
-    closed = contact_closed_fraction(problem.grid.r_faces, a)
-    pressure = problem.operator.step(problem.scene.numerics.pressure_model, coefficients, dt, history.pressure,
-                                     history.previous_pressure, source, closed)
+def contact_state(problem: DiscreteProblem, geometry: Geometry, pressure: np.ndarray):
+    """(P_c, F_P, sigma'_c): on the sphere's leading surface, the pressure's average, its force on the
+    wetted surface (up positive), and the grains' effective stress averaged there (None with the flat punch)."""
+    projected = geometry.cover.projected.ravel()
+    leading = np.maximum(projected, 0.0)
+    total = leading.sum()
+    if total <= 0.0:
+        return float(pressure[problem.grid.top_cells[0]]), 0.0, (0.0 if problem.moving_sphere else None)
+    contact = float(leading @ pressure / total)
+    force = 2.0 * math.pi * float(projected @ pressure)
+    effective = None
+    if problem.moving_sphere:
+        # The overburden where the surface is, less the pore pressure there (the grains cannot pull).
+        stress = problem.geostatic_stress - pressure if problem.model.lithostatic_stress else -pressure
+        effective = float(leading @ np.maximum(stress, 0.0) / total)
+    return contact, force, effective
+
+
+def clip_to_bound(problem: DiscreteProblem, pressure: np.ndarray) -> tuple[np.ndarray, int]:
+    """The pressure held at the fluid's lowest value where it falls below it (cavitation, vacuum)."""
     below = pressure < problem.minimum_pressure
-    n_cavitating = int(np.count_nonzero(below))
-    if n_cavitating:
-        if problem.scene.scenario.model.cavitation == "error":
-            worst = int(np.argmin(pressure - problem.minimum_pressure))
-            bound = "zero absolute pressure of the gas" if medium.is_gas else "vapour pressure"
-            raise PhysicalBoundsError(
-                f"absolute pore pressure fell below the {bound} in {n_cavitating} cells; worst at depth "
-                f"{problem.cell_depth[worst]:.3g} m: excess pressure {pressure[worst]:.4g} Pa < "
-                f"{problem.minimum_pressure[worst]:.4g} Pa (set model.cavitation = \"clip\" to hold it there)")
-        # Cavitation (or a vacuum in a gas): the fluid cannot sustain more
-        # suction; the pressure is held at its bound and the missing volume is
-        # taken as desaturation of the pores.
-        pressure = np.where(below, problem.minimum_pressure, pressure)
-    contact_pressure = problem.operator.contact_average(pressure, closed)
-    return PressureSolution(pressure, log_phi, a, contact_pressure, n_cavitating)
+    count = int(np.count_nonzero(below))
+    if not count:
+        return pressure, 0
+    if problem.model.cavitation == "error":
+        medium = problem.scene.medium
+        worst = int(np.argmin(pressure - problem.minimum_pressure))
+        bound = "zero absolute pressure of the gas" if medium.is_gas else "vapour pressure"
+        raise PhysicalBoundsError(
+            f"absolute pore pressure fell below the {bound} in {count} cells; worst at depth "
+            f"{problem.cell_depth[worst]:.3g} m: excess pressure {pressure[worst]:.4g} Pa < "
+            f"{problem.minimum_pressure[worst]:.4g} Pa (set model.cavitation = \"clip\" to hold it there)")
+    # The fluid cannot sustain more suction: the pressure is held at its bound
+    # and the missing volume is taken as desaturation of the pores.
+    return np.where(below, problem.minimum_pressure, pressure), count
 
 
-def acceleration(problem: DiscreteProblem, penetration: float, speed: float, solution: PressureSolution) -> float:
-    """d2(delta)/dt2 from Newton's law, positive downward, m/s^2."""
-    force = problem.contact_law.force(penetration, speed, solution.contact_radius, solution.contact_pressure)
-    return problem.gravity - force / problem.scene.mass
+class Operators:
+    """The one or two operators of a step behind one interface: products, storage, solves.
 
-
-def solve_speed(residual: Callable[[float], float], guess: float, slope: float | None, tolerance: float,
-                max_iterations: int, span: float) -> tuple[float, int, float | None]:
-    """Root of a scalar residual r(U) that increases with U; returns (root, evaluations, slope).
-
-    Secant iterations started from ``slope`` (the previous step's, when
-    positive), accepted once the next correction is below ``tolerance``;
-    Brent on a bracket widened from ``guess +- span`` as a fallback for the
-    kinks of the contact law (max(., 0)).  The last evaluation is at the returned root.
+    ``"lattice"``: with the cut operator, the two lattice positions around the
+    predicted penetration (their solutions interpolated), factors without the
+    closure's diagonal; with the paper's disc, the one exact operator at each
+    iterate's contact radius.  ``"exact"``: the cut operator at the predicted
+    penetration itself, its factor carrying the closure's diagonal: a stiff
+    closure (the pore pressure pinned by the grains' effective stress) needs
+    it, since an interpolation of two solutions only pins their mean.
     """
-    u0, r0 = guess, residual(guess)
-    if slope is None or not slope > 0.0:
-        u1 = guess + max(1e-6 * span, 1e-9)
-    else:
-        u1 = guess - r0 / slope
-    r1 = residual(u1)
-    evaluations = 2
-    for _ in range(max_iterations):
-        if abs(u1 - u0) <= tolerance:
-            return u1, evaluations, slope
-        if r1 == r0:
-            break
-        slope = (r1 - r0) / (u1 - u0)
-        u2 = u1 - r1 / slope
-        if abs(u2 - u1) <= tolerance:
-            return u1, evaluations, slope  # the last evaluation, at u1, is within tolerance of the root
-        u0, r0 = u1, r1
-        u1, r1 = u2, residual(u2)
-        evaluations += 1
-    low, high = guess - span, guess + span
-    for _ in range(60):
-        if residual(low) < 0.0 < residual(high):
-            break
-        low, high = low - span, high + span
-        span *= 2
-    else:
-        raise SimulationError("the sphere-pressure coupling found no bracket for the speed")
-    root = optimize.brentq(residual, low, high, xtol=tolerance, maxiter=200)
-    residual(root)
-    return root, evaluations + 200, None
+
+    def __init__(self, problem: DiscreteProblem, penetration: float, weight: float, form: str,
+                 memory: SolverMemory, mode: str):
+        self.problem, self.form, self.weight, self.memory, self.mode = problem, form, weight, memory, mode
+        cut = problem.cut
+        if cut is None:
+            self.members = (None,)
+        elif mode == "exact":
+            self.members = (cut.exact(penetration),)
+        elif mode == "nearest":
+            self.members = (cut.member(int(round(max(penetration, 0.0) / cut.lattice_spacing))),)
+        else:
+            k, _ = cut.bracket(penetration)
+            self.members = (cut.member(k), cut.member(k + 1))
+
+    def weights(self, penetration: float) -> tuple[float, ...]:
+        cut = self.problem.cut
+        if cut is None or self.mode in ("exact", "nearest"):
+            self._weights = (1.0,)
+        else:
+            w = max(penetration, 0.0) / cut.lattice_spacing - self.members[0][1]
+            self._weights = (1.0 - w, w)
+        return self._weights
+
+    def storage(self, member) -> np.ndarray:
+        cut = self.problem.cut
+        return cut.storage_diagonal(member) if cut is not None else self.problem.disc.storage_diagonal
+
+    def bed_volume(self, member) -> np.ndarray | None:
+        """The bed volume of each cell in this operator's geometry (None: the state's own)."""
+        cut = self.problem.cut
+        return cut.bed_volume(member) if cut is not None else None
+
+    def apply(self, member, pressure: np.ndarray, closed) -> np.ndarray:
+        if self.form == "undrained":
+            return self.weight * self.storage(member) * pressure
+        cut = self.problem.cut
+        if cut is not None:
+            return cut.apply(member, self.weight, pressure)
+        return self.problem.disc.apply(pressure, self.weight, closed)
+
+    def solve(self, member, rhs: np.ndarray, closed, stiffness: np.ndarray | None) -> np.ndarray:
+        if self.form == "undrained":
+            # No flux: the pressure equation is local, and its Newton step exact.
+            diagonal = self.weight * self.storage(member) + (stiffness if stiffness is not None else 0.0)
+            return rhs / (diagonal[:, None] if rhs.ndim > 1 else diagonal)
+        cut = self.problem.cut
+        if cut is not None:
+            carries = self.mode != "lattice"
+            extra = self.memory.closure_diagonal if carries else None
+            lu = cut.factor(member, self.weight, extra, self.memory.closure_tag if carries else 0)
+            return cut.solve(lu, rhs)
+        return self.problem.disc.solve(rhs, self.weight, closed)
+
+    def correct(self, residuals, closed, stiffness):
+        """Chord corrections of the members' fields for residuals (each (n,) or (n, m)).
+
+        Lattice mode with the closure: its diagonal E only acts on the
+        interpolated (mean) field, so the mean is corrected with the factor of
+        A_k + E and each member then with its own A_j:
+        d_m = (A_k + E)^-1 sum_j w_j r_j,   d_j = A_j^-1 (r_j - E d_m).
+        """
+        if stiffness is None or self.mode != "lattice" or self.problem.cut is None or self.form == "undrained" \
+                or not BLOCK_CLOSURE:
+            return [self.solve(m, r, closed, stiffness) for m, r in zip(self.members, residuals)]
+        cut = self.problem.cut
+        mean_residual = sum(w * r for w, r in zip(self._weights, residuals))
+        lu = cut.factor(self.members[0], self.weight, self.memory.closure_diagonal, self.memory.closure_tag)
+        mean = cut.solve(lu, mean_residual)
+        coupling = stiffness[:, None] * mean if mean.ndim > 1 else stiffness * mean
+        return [self.solve(m, r - coupling, closed, None) for m, r in zip(self.members, residuals)]
+
+    def refresh(self, stiffness: np.ndarray) -> None:
+        """Make the closure's factor carry its current diagonal."""
+        self.memory.closure_diagonal = stiffness.copy()
+        self.memory.closure_tag += 1
+        self.memory.refreshes += 1
+
+
+class AndersonMixer:
+    """Anderson acceleration of a fixed-point iteration x -> G(x) (here: the fields and the speed).
+
+    Keeps the last ``depth`` iterates' updates g_k = G(x_k) - x_k and returns
+    the combination of the G(x_k) whose combined update is smallest in the
+    least-squares sense (Walker & Ni, SIAM J. Numer. Anal. 49, 1715, 2011).
+    """
+
+    def __init__(self, depth: int):
+        self.depth = depth
+        self.points: list[np.ndarray] = []
+        self.updates: list[np.ndarray] = []
+
+    def mix(self, u: float, fields, corrections, step_u: float):
+        image = np.concatenate([*fields, [u]])               # G(x_k)
+        update = np.concatenate([*corrections, [0.0]])        # g_k (the speed's is in the fields' response)
+        self.points.append(image)
+        self.updates.append(update)
+        if len(self.points) > self.depth + 1:
+            self.points.pop(0)
+            self.updates.pop(0)
+        if len(self.points) < 2:
+            return u, fields
+        g = np.array(self.updates)
+        differences = (g[1:] - g[:-1]).T
+        gamma, *_ = np.linalg.lstsq(differences, g[-1], rcond=None)
+        images = np.array(self.points)
+        mixed = images[-1] - (images[1:] - images[:-1]).T @ gamma
+        n = len(fields[0])
+        return float(mixed[-1]), [mixed[k * n:(k + 1) * n] for k in range(len(fields))]
 
 
 def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acceleration_now: float,
                  previous: tuple[float, float] | None, dt: float, coefficients, history: History,
-                 slope: float | None) -> StepResult:
+                 memory: SolverMemory) -> StepResult:
     """Advance the sphere and the fields by dt (Newton's law solved implicitly, or U = V prescribed)."""
+    scene, num, law = problem.scene, problem.scene.numerics, problem.contact_law
     c1, c2, c3 = coefficients
-    scene = problem.scene
     pen_old = c2 * penetration - (c3 * previous[0] if c3 else 0.0)
-    if not scene.coupled:
-        new_speed = scene.impact_speed
-        new_penetration = (pen_old + dt * new_speed) / c1
-        solution = pressure_solution(problem, new_speed, new_penetration, dt, coefficients, history)
-        return StepResult(new_speed, new_penetration, 0.0, solution, 1, None)
-
     speed_old = c2 * speed - (c3 * previous[1] if c3 else 0.0)
-    last = {}
+    coupled = scene.coupled
+    form = num.pressure_model
+    weight = 0.0 if form == "quasi_static" else c1 / dt
+    closure = problem.pressure_dependent_source
+    cut_in_use = problem.cut is not None and form != "undrained"
+    mode = LATTICE_MODE_WITH_CLOSURE if closure else "lattice"
+    predicted = (pen_old + dt * (speed + dt * acceleration_now if coupled else scene.impact_speed)) / c1
+    if cut_in_use and problem.geometry(predicted).contact_radius < EXACT_CONTACT_CELLS * num.cell_size:
+        # A contact a few cells wide changes too much between lattice positions to interpolate.
+        mode = "exact"
+    old = c2 * history.pressure - (c3 * history.previous_pressure if c3 else 0.0)
+    tolerance_u = num.coupling_tolerance * scene.impact_speed
 
-    def residual(trial_speed: float) -> float:
-        pen = (pen_old + dt * trial_speed) / c1
-        solution = pressure_solution(problem, trial_speed, pen, dt, coefficients, history)
-        acc = acceleration(problem, pen, trial_speed, solution)
-        last.update(solution=solution, speed=trial_speed, penetration=pen, acceleration=acc)
-        return c1 * trial_speed - speed_old - dt * acc
+    def attempt(mode: str):
+        """The chord--Newton iteration with the operators of one mode; None if the lattice is too soft."""
+        ops = Operators(problem, (pen_old + dt * u_start) / c1, weight, form, memory, mode)
+        # Warm start: a member's own last field where it was in use, else its nearest neighbour's
+        # (the lattice moved on by one position), else the last pressure.
+        previous_fields = dict(zip(memory.members, memory.fields))
+        older_fields = dict(zip(memory.older_members, memory.older_fields))
+        fields = []
+        for member in ops.members:
+            if member in previous_fields and member in older_fields and memory.last_step:
+                # Linear extrapolation in time of the member's own field.
+                ratio = dt / memory.last_step
+                fields.append(previous_fields[member] + ratio * (previous_fields[member] - older_fields[member]))
+            elif member in previous_fields:
+                fields.append(previous_fields[member].copy())
+            elif previous_fields and member is not None and member[0] == "lattice":
+                nearest = min(previous_fields, key=lambda m: abs(m[1] - member[1]) if m and m[0] == "lattice"
+                              else math.inf)
+                fields.append(previous_fields[nearest].copy())
+            else:
+                fields.append(history.pressure.copy())
+        u = u_start
 
-    num = scene.numerics
-    new_speed, evaluations, slope = solve_speed(
-        residual, speed + dt * acceleration_now, slope, num.coupling_tolerance * scene.impact_speed,
-        num.max_coupling_iterations, scene.impact_speed)
-    if last["speed"] != new_speed:
-        residual(new_speed)
-    return StepResult(new_speed, last["penetration"], last["acceleration"], last["solution"], evaluations, slope)
+        def pressure_at(u_trial: float, fields_trial):
+            # The cavitation bound is applied once, to the converged field (as a projection, like a
+            # desaturation of the pores): inside the iteration it would make the map non-smooth.
+            pen = (pen_old + dt * u_trial) / c1
+            return pen, sum(w * f for w, f in zip(ops.weights(pen), fields_trial))
+
+        def newton_residual(u_trial: float, pen: float, geometry: Geometry, pressure: np.ndarray):
+            # The sphere feels the pressure the fluid can sustain (held at its cavitation bound).
+            contact, force, effective = contact_state(problem, geometry, clip_to_bound(problem, pressure)[0])
+            acc = problem.gravity - law.force(pen, u_trial, geometry.contact_radius, contact, force,
+                                              scene.diameter, effective) / scene.mass
+            return c1 * u_trial - speed_old - dt * acc
+
+        def evaluate(u_trial: float, fields_trial):
+            """Everything at a trial state: its geometry, source and the operators' residuals."""
+            pen, pressure = pressure_at(u_trial, fields_trial)
+            geometry = problem.geometry(pen)
+            source = Source(problem, geometry, u_trial, dt, coefficients, history)
+            rate, stiffness_active, by_speed_active, _ = source.evaluate(pressure)
+            # Each operator takes the source in its own bed (a cell its sphere covers gets none).
+            residuals = [(ops.storage(m) * old / dt if weight else 0.0) + source.scatter(rate, ops.bed_volume(m))
+                         - ops.apply(m, f, closed_of(geometry)) for m, f in zip(ops.members, fields_trial)]
+            bed = geometry.cover.cells.ravel() < 1.0
+            norm = max(float(np.linalg.norm(r[bed])) for r in residuals)
+            return dict(pen=pen, geometry=geometry, source=source, stiffness_active=stiffness_active,
+                        by_speed_active=by_speed_active, residuals=residuals, norm=norm, bed=bed)
+
+        def closed_of(geometry: Geometry):
+            return geometry.cover.axial[-1] if problem.cut is None else None
+
+        state = evaluate(u, fields)
+        response, previous_correction, refreshes = None, math.inf, 0
+        mixer = AndersonMixer(ANDERSON_DEPTH)
+        carries_closure = closure and mode != "lattice"
+        for iteration in range(1, num.max_closure_iterations + 1):
+            geometry, source = state["geometry"], state["source"]
+            # -d(V S)/dP in the operator's own bed (the mean's, with two operators).
+            stiffness = (source.scatter(state["stiffness_active"], ops.bed_volume(ops.members[0]))
+                         if closure else None)
+            if carries_closure and (mode == "exact" and iteration == 1 or memory.closure_diagonal is None):
+                ops.refresh(stiffness)
+                response = None
+            closed = closed_of(geometry)
+            residuals = state["residuals"]
+            if coupled and response is None:
+                # The pressure's linear response to U, solved beside the correction (once a factor).
+                both = ops.correct([np.column_stack([r, source.scatter(state["by_speed_active"],
+                                                                       ops.bed_volume(m))])
+                                    for m, r in zip(ops.members, residuals)], closed, stiffness)
+                corrections, response = [b[:, 0] for b in both], [b[:, 1] for b in both]
+            else:
+                corrections = ops.correct(residuals, closed, stiffness)
+            step_u = 0.0
+            if coupled:
+                # Newton's law along the pressure's response, R_U(u + s, P + s dP/dU) = 0; its slope by a
+                # difference (the cover is taken at u: it moves by dt epsilon / c1, far below a cell).
+                moved = [f + c for f, c in zip(fields, corrections)]
+                pen_0, pressure_0 = pressure_at(u, moved)
+                r0 = newton_residual(u, pen_0, geometry, pressure_0)
+                epsilon = max(1e-7 * scene.impact_speed, 1e-12)
+                pen_e, pressure_e = pressure_at(u + epsilon, [f + epsilon * g for f, g in zip(moved, response)])
+                slope = (newton_residual(u + epsilon, pen_e, geometry, pressure_e) - r0) / epsilon
+                step_u = -r0 / slope if slope != 0.0 else 0.0
+            steps = [c + step_u * g for c, g in zip(corrections, response)] if coupled else corrections
+            length = 1.0
+            if carries_closure:
+                # Backtracking: the closure is steep where the grains lose contact, and a full
+                # Newton step can overshoot across it; accept the first step that lowers the residual.
+                for _ in range(LINE_SEARCH_HALVINGS):
+                    trial = evaluate(u + length * step_u, [f + length * d for f, d in zip(fields, steps)])
+                    if trial["norm"] <= state["norm"] * (1.0 - 1e-4 * length) or trial["norm"] == 0.0:
+                        break
+                    length *= 0.5
+                u += length * step_u
+                fields = [f + length * d for f, d in zip(fields, steps)]
+                state = trial
+            else:
+                u += step_u
+                fields = [f + d for f, d in zip(fields, steps)]
+                if closure:
+                    # Anderson mixing of the last few iterates: the closure's weak feedback, which the
+                    # factors leave out, otherwise costs a linear iteration.
+                    u, fields = mixer.mix(u, fields, corrections, step_u)
+                state = evaluate(u, fields)
+            # Judged on the bed: inside the sphere the field is only an extension of it.
+            bed = state["bed"]
+            scale = max(max(float(np.max(np.abs(f[bed]))) for f in fields), 1e-300)
+            correction = length * max(float(np.max(np.abs(c[bed]))) for c in corrections) / scale
+            logger.debug("%s iteration %d: correction %.3g, U step %.3g, step length %g, residual %.3g",
+                         mode, iteration, correction, step_u, length, state["norm"])
+            if abs(length * step_u) <= tolerance_u and (not closure or correction <= num.closure_tolerance):
+                return ops, u, fields, iteration, stiffness
+            if closure and mode == "lattice" and iteration >= LATTICE_PATIENCE:
+                return None  # too stiff for the lattice's factors: the closure must be in them
+            slow = iteration > 1 and correction > SLOW_CONTRACTION * previous_correction
+            if slow and carries_closure and refreshes < MAX_REFRESHES:
+                # The closure has moved on since the factor was made: rebuild it with its current diagonal.
+                ops.refresh(stiffness)
+                refreshes += 1
+                response = None
+            previous_correction = correction
+        raise SimulationError(f"{scene.name}: the pressure-sphere-packing iteration did not converge in "
+                              f"{num.max_closure_iterations} iterations (numerics.max_closure_iterations; "
+                              f"last relative correction {correction:.2g})")
+
+    u_start = speed + dt * acceleration_now if coupled else scene.impact_speed
+    outcome = attempt(mode)
+    if outcome is None:
+        memory.stiff_steps += 1
+        mode = "nearest"
+        outcome = attempt(mode)
+    ops, u, fields, iterations, stiffness = outcome
+    pen = (pen_old + dt * u) / c1
+    pressure, cavitating = clip_to_bound(problem, sum(w * f for w, f in zip(ops.weights(pen), fields)))
+    geometry = problem.geometry(pen)
+    source = Source(problem, geometry, u, dt, coefficients, history)
+    _, _, _, log_active = source.evaluate(pressure)
+    contact, force, effective = contact_state(problem, geometry, pressure)
+    acc = problem.gravity - law.force(pen, u, geometry.contact_radius, contact, force, scene.diameter,
+                                      effective) / scene.mass
+    memory.older_members, memory.older_fields = memory.members, memory.fields
+    memory.members, memory.fields, memory.last_step = ops.members, fields, dt
+    solution = PressureSolution(pressure, source.log_packing(log_active), geometry.contact_radius, contact, force,
+                                cavitating)
+    return StepResult(u, pen, acc if coupled else 0.0, solution, iterations)
 
 
 def check_finite(result: StepResult, name: str, t: float, dt: float) -> None:

@@ -19,12 +19,14 @@ os.environ.setdefault("FIPY_SOLVERS", "scipy")
 import fipy  # noqa: E402
 
 
-def graded_spacing(length: float, cell_size: float, core_size: float, growth_factor: float) -> np.ndarray:
+def graded_spacing(length: float, cell_size: float, core_size: float, growth_factor: float,
+                   max_cell_size: float | None = None) -> np.ndarray:
     """Cell sizes covering [0, length]: uniform ``cell_size`` up to ``core_size``, then growing.
 
     The core holds a whole number of cells (so a face sits exactly at
-    ``core_size``); outside it each cell is ``growth_factor`` times the previous
-    one, and the last cell is adjusted so the sizes add up to ``length``.
+    ``core_size``); outside it each cell is ``growth_factor`` times the
+    previous one, up to ``max_cell_size`` when given; the last cell is
+    adjusted so the sizes add up to ``length``.
     """
     n_core = max(1, int(round(core_size / cell_size)))
     core = np.full(n_core, core_size / n_core)
@@ -32,7 +34,7 @@ def graded_spacing(length: float, cell_size: float, core_size: float, growth_fac
     remaining = length - core_size
     h = core[-1]
     while remaining > 1e-12 * length:
-        h = h * growth_factor
+        h = h * growth_factor if max_cell_size is None else min(h * growth_factor, max(max_cell_size, h))
         if h >= remaining or remaining - h < 0.5 * h * growth_factor:
             sizes.append(remaining)
             break
@@ -128,10 +130,14 @@ def _bracket(centres: np.ndarray, x: float) -> tuple[int, float]:
 
 
 def build_grid(radius: float, depth: float, cell_size: float, core_size: float,
-               growth_factor: float) -> AxisymmetricGrid:
-    """A graded cylindrical grid, fine (``cell_size``) in the core r, -z < ``core_size``."""
+               growth_factor: float, path_cell_size: float | None = None) -> AxisymmetricGrid:
+    """A graded cylindrical grid, fine (``cell_size``) in the core r, -z < ``core_size``.
+
+    Below the core the vertical cells grow to ``path_cell_size`` at most (when
+    given), so the path of a sinking sphere stays resolved down to the bottom.
+    """
     dr = graded_spacing(radius, cell_size, min(core_size, radius), growth_factor)
-    dz_from_surface = graded_spacing(depth, cell_size, min(core_size, depth), growth_factor)
+    dz_from_surface = graded_spacing(depth, cell_size, min(core_size, depth), growth_factor, path_cell_size)
     dz = dz_from_surface[::-1]  # FiPy's y runs upward, from the bottom z = -H to the surface
     mesh = fipy.CylindricalGrid2D(dx=dr, dy=dz, origin=((0.0,), (-depth,)))
     r_faces = np.concatenate([[0.0], np.cumsum(dr)])

@@ -133,11 +133,14 @@ class DarcyOperator:
         return stored[:count]
 
     def solve(self, rhs: np.ndarray, storage_weight: float, closed_fraction: np.ndarray) -> np.ndarray:
-        """Solve (c M + K_contact) P = rhs, the contact closing ``closed_fraction`` of each surface face."""
+        """Solve (c M + K_contact) P = rhs, the contact closing ``closed_fraction`` of each surface face.
+
+        ``rhs`` is one right-hand side (n,) or several as columns (n, m).
+        """
         lu = self.factor(storage_weight)
         start = time.perf_counter()
         solution = lu.solve(rhs)
-        self.n_solves += 1
+        self.n_solves += 1 if rhs.ndim == 1 else rhs.shape[1]
         count = int(np.count_nonzero(closed_fraction))
         if count:
             if np.any(closed_fraction[:count] <= 0.0):
@@ -146,10 +149,20 @@ class DarcyOperator:
             responses = self._columns_for(storage_weight, lu, count)  # (count, n_cells)
             rows = self.top_cells[:count]
             small = np.eye(count) - reduction[:, None] * responses[:, rows].T
-            correction = np.linalg.solve(small, reduction * solution[rows])
-            solution = solution + correction @ responses
+            scaled = reduction[:, None] * solution[rows] if rhs.ndim > 1 else reduction * solution[rows]
+            correction = np.linalg.solve(small, scaled)
+            solution = solution + (responses.T @ correction)
         self.solve_time += time.perf_counter() - start
         return solution
+
+    def apply(self, pressure: np.ndarray, storage_weight: float, closed_fraction: np.ndarray) -> np.ndarray:
+        """(c M + K_contact) P: the operator itself, for residuals."""
+        result = self.stiffness @ pressure + storage_weight * self.storage_diagonal * pressure
+        count = int(np.count_nonzero(closed_fraction))
+        if count:
+            rows = self.top_cells[:count]
+            result[rows] -= closed_fraction[:count] * self.top_conductance[:count] * pressure[rows]
+        return result
 
     def step(self, model: str, coefficients, time_step: float, pressure_n: np.ndarray,
              pressure_nm1: np.ndarray | None, source: np.ndarray, closed_fraction: np.ndarray) -> np.ndarray:

@@ -1,4 +1,4 @@
-"""The discrete problem of one scene: grid, operator, shear-rate kernel, contact law and bounds."""
+"""The discrete problem of one scene: grid, operator, sheared zone, contact law and bounds."""
 
 from __future__ import annotations
 
@@ -8,8 +8,11 @@ import numpy as np
 
 from ..physics.constants import STANDARD_GRAVITY
 from ..physics.contact import ContactLaw, contact_radius
+from ..physics.geometry import ball_volume_fractions
 from ..physics.kernels import kernel
 from ..scenario.resolve import Scene
+from .body import SNAP, BodyCover, disc_cover, sphere_cover
+from .cut_operator import CutOperator
 from .grid import AxisymmetricGrid, build_grid
 from .operator import DarcyOperator
 from .shape_factor import reference_shape_factor
@@ -19,41 +22,137 @@ class DiscreteProblem:
     """Everything a step needs that does not change during a run (SI units).
 
     Built once from a :class:`~porefluid.scenario.resolve.Scene`: the graded
-    grid, the FiPy-assembled operator, the kernel and its normalisation N, the
-    contact law, the sphere's weight term and the lowest excess pressure each
-    cell's fluid sustains.
+    grid, the operator (FiPy-assembled once), the sheared zone and its
+    normalisation N, the contact law, the sphere's weight and the lowest excess
+    pressure each cell's fluid sustains.
+
+    The operator is the paper's disc with its exact Woodbury update
+    (:class:`~porefluid.numerics.operator.DarcyOperator`) when the flat punch
+    runs with a pressure-independent source; otherwise the operator with the
+    sphere's cover cut out (:class:`~porefluid.numerics.cut_operator.CutOperator`),
+    which can also carry the dilatancy closure's diagonal.
     """
 
     def __init__(self, scene: Scene):
         self.scene = scene
-        sc, medium, num = scene.scenario, scene.medium, scene.numerics
-        dom, mod = sc.domain, sc.model
+        sc, medium, num, model = scene.scenario, scene.medium, scene.numerics, scene.model
+        dom = sc.domain
+        self.model = model
         self.grid: AxisymmetricGrid = build_grid(dom.radius, dom.depth, num.cell_size, num.core_size,
-                                                 num.growth_factor)
-        self.operator = DarcyOperator(self.grid, medium.mobility, medium.storage_coefficient, dom.far_field)
-        self.shape = mod.source_shape
-        self.shape_factor = reference_shape_factor(self.shape)
-        self.source_follows_sphere = mod.source_follows_sphere
+                                                 num.growth_factor, num.path_cell_size)
+        self.moving_sphere = model.moving_sphere
+        #: The packing evolves towards a phi_eq that depends on the pore pressure.
+        self.pressure_dependent_source = model.packing_evolution and model.dilatancy_law == "viscous_number"
+        if self.moving_sphere or self.pressure_dependent_source:
+            self.cut = CutOperator(self.grid, medium.mobility, medium.storage_coefficient, dom.far_field,
+                                   lambda penetration: self.geometry(penetration).cover,
+                                   num.sphere_lattice * num.cell_size)
+            self.disc = None
+        else:
+            self.disc = DarcyOperator(self.grid, medium.mobility, medium.storage_coefficient, dom.far_field)
+            self.cut = None
+        self.shape = model.source_shape
+        self.extent = model.shear_zone_extent
+        self.shape_factor = reference_shape_factor(self.shape, self.extent)
         self.contact_law = ContactLaw(
             bearing_factor=medium.bearing_factor,
-            lithostatic_gradient=medium.lithostatic_gradient if mod.lithostatic_stress else 0.0,
-            drag_coefficient=mod.drag_coefficient if mod.drag else 0.0,
-            mixture_density=medium.mixture_density)
-        self.gravity = STANDARD_GRAVITY if mod.gravity else 0.0
+            lithostatic_gradient=medium.lithostatic_gradient if model.lithostatic_stress else 0.0,
+            drag_coefficient=model.drag_coefficient if model.drag else 0.0,
+            mixture_density=medium.mixture_density,
+            pore_pressure_force=model.pore_pressure_force,
+            fluid_density=medium.fluid_density if model.buoyancy else 0.0)
+        self.gravity = STANDARD_GRAVITY if model.gravity else 0.0
         _, z_cells = self.grid.cell_centres()
         self.cell_depth = -z_cells
         # An array for gases too (their bound does not depend on depth).
         self.minimum_pressure = np.broadcast_to(medium.minimum_excess_pressure(self.cell_depth),
                                                 z_cells.shape).copy()
+        #: The grains' geostatic effective stress phi0 Delta_rho g depth, Pa (the closure's sigma' at P = 0).
+        self.geostatic_stress = medium.lithostatic_gradient * self.cell_depth
+        #: rho_p d^2: times gammadot^2, the grains' collisional stress (Pa).
+        self.collisional_density = medium.grain_density * sc.grains.diameter ** 2
         self.log_initial_packing = math.log(medium.packing_fraction)
+        self.bottom_depth = dom.depth
+        self._geometries: dict[float, Geometry] = {}
 
-    def shear_rate(self, speed: float, penetration: float) -> tuple[float, np.ndarray]:
-        """(a, gammadot per cell): the contact radius and the kernel's shear rate N |U| / a g, 1/s."""
+    @property
+    def operator(self):
+        """The operator in use (for its counters: factorisations, solves, times)."""
+        return self.cut if self.cut is not None else self.disc
+
+    def geometry(self, penetration: float) -> "Geometry":
+        """The sphere's cover and sheared zone at a penetration (the last few are cached)."""
+        cached = self._geometries.get(penetration)
+        if cached is None:
+            cached = self._geometry(penetration)
+            self._geometries[penetration] = cached
+            while len(self._geometries) > 6:
+                self._geometries.pop(next(iter(self._geometries)))
+        return cached
+
+    def _geometry(self, penetration: float) -> "Geometry":
         diameter = self.scene.diameter
+        radius = 0.5 * diameter
         a = float(contact_radius(penetration, diameter))
-        if a <= 0.0:
-            return a, np.zeros(self.grid.n_cells)
-        # Once the equator is below the surface the sheared zone can travel with
-        # the sphere into fresh grains (model.source_follows_sphere; flat punch otherwise).
-        depth = max(penetration - 0.5 * diameter, 0.0) if self.source_follows_sphere else 0.0
-        return a, (self.shape_factor * abs(speed) / a) * kernel(self.shape, self.grid, a, depth)
+        depth = max(penetration - radius, 0.0) if self.model.source_follows_sphere else 0.0
+        zone_radius = self.extent * a
+        # Only a block of cells near the sphere is touched: r below the larger of
+        # R and the zone's radius, z from the deeper of the tip and the zone's
+        # bottom up to the surface (one cell of margin each way).
+        r_faces, z_faces = self.grid.r_faces, self.grid.z_faces
+        reach = max(radius, zone_radius) if self.moving_sphere else zone_radius
+        i1 = min(int(np.searchsorted(r_faces, reach, side="right")) + 1, self.grid.n_r)
+        bottom = -max(penetration, depth + zone_radius)
+        j0 = max(int(np.searchsorted(z_faces, bottom, side="left")) - 2, 0)
+        block_r, block_z = r_faces[:i1 + 1], z_faces[j0:]
+        cover_function = sphere_cover if self.moving_sphere else disc_cover
+        block = cover_function(block_r, block_z, diameter, penetration)
+        cover = _embed_cover(block, self.grid.n_z, self.grid.n_r, j0, i1)
+        zone = np.zeros((self.grid.n_z, self.grid.n_r))
+        if a > 0.0:
+            block_grid = _FaceGrid(block_r, block_z)
+            part = kernel(self.shape, block_grid, zone_radius, depth).reshape(len(block_z) - 1, i1)
+            if self.moving_sphere:
+                # The sphere below the contact plane is not sheared bed.
+                if self.shape == "hemisphere":
+                    inside = ball_volume_fractions(block_r, block_z, radius - penetration, radius, below=-depth)
+                    part = np.clip(part - inside, 0.0, None)
+                else:
+                    part = part * (1.0 - block.cells)
+            zone[j0:, :i1] = np.where(part < SNAP, 0.0, part)
+        return Geometry(penetration=penetration, contact_radius=a, cover=cover, zone=zone.ravel())
+
+
+class Geometry:
+    """The sphere at one penetration: its cover of the grid and the sheared zone's volume fraction per cell."""
+
+    __slots__ = ("penetration", "contact_radius", "cover", "zone")
+
+    def __init__(self, penetration: float, contact_radius: float, cover: BodyCover, zone: np.ndarray):
+        self.penetration = penetration
+        self.contact_radius = contact_radius
+        self.cover = cover
+        self.zone = zone
+
+
+class _FaceGrid:
+    """The few attributes :func:`porefluid.physics.kernels.kernel` reads, for a block of the grid."""
+
+    def __init__(self, r_faces, z_faces):
+        self.r_faces, self.z_faces = r_faces, z_faces
+        self.r = 0.5 * (r_faces[1:] + r_faces[:-1])
+        self.z = 0.5 * (z_faces[1:] + z_faces[:-1])
+        self.n_cells = (len(r_faces) - 1) * (len(z_faces) - 1)
+
+
+def _embed_cover(block: BodyCover, n_z: int, n_r: int, j0: int, i1: int) -> BodyCover:
+    """A block's cover placed in full-grid arrays (zero outside the block)."""
+    cells = np.zeros((n_z, n_r))
+    cells[j0:, :i1] = block.cells
+    radial = np.zeros((n_z, n_r + 1))
+    radial[j0:, :i1 + 1] = block.radial
+    axial = np.zeros((n_z + 1, n_r))
+    axial[j0:, :i1] = block.axial
+    projected = np.zeros((n_z, n_r))
+    projected[j0:, :i1] = block.projected
+    return BodyCover(cells=cells, radial=radial, axial=axial, projected=projected)

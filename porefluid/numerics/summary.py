@@ -21,14 +21,16 @@ class Summary:
 
     max_penetration: float = _quantity("m", "largest penetration delta of the sphere's tip")
     max_deceleration: float = _quantity("m/s^2", "largest deceleration -d2(delta)/dt2 (nan for prescribed motion)")
-    stop_time: float = _quantity("s", "time at which the speed fell below output.stop_speed_fraction * V "
-                                      "(nan: did not stop)")
+    stop_time: float = _quantity("s", "time at which the speed fell below output.stop_speed_fraction * V, or the "
+                                      "tip reached the container's bottom (nan: did not stop)")
     peak_pressure: float = _quantity("Pa", "signed extreme of the excess pore pressure over the field and the run")
     min_pressure: float = _quantity("Pa", "lowest excess pore pressure over the field and the run")
     max_pressure: float = _quantity("Pa", "highest excess pore pressure over the field and the run")
     peak_contact_pressure: float = _quantity("Pa", "signed extreme of the contact-averaged pore pressure")
     final_speed: float = _quantity("m/s", "sphere speed at the end of the run")
     final_time: float = _quantity("s", "time of the last step")
+    stop_reason: str = _quantity("1", "why the run ended: stopped (the speed rule), bottom (the container's "
+                                      "bottom), end_time or max_steps")
 
     def as_dict(self) -> dict[str, float]:
         return dataclasses.asdict(self)
@@ -59,8 +61,9 @@ class Summary:
 
     @classmethod
     def from_mapping(cls, values) -> "Summary":
-        """A summary from stored values; a field an older file lacks is nan."""
-        return cls(**{name: float(values.get(name, math.nan)) for name in cls.names()})
+        """A summary from stored values; a field an older file lacks is nan (or "" for text)."""
+        return cls(**{name: (str(values.get(name, "")) if _FIELDS[name].type in (str, "str")
+                             else float(values.get(name, math.nan))) for name in cls.names()})
 
 
 _FIELDS = {f.name: f for f in dataclasses.fields(Summary)}

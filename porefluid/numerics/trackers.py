@@ -33,6 +33,7 @@ class StepState:
     log_packing_fraction: np.ndarray | None
     coupling_iterations: int
     cavitating_cells: int
+    pressure_force: float = 0.0
 
     @property
     def packing_fraction(self) -> np.ndarray | None:
@@ -54,7 +55,8 @@ class TrajectoryTracker:
 
     def _record(self, s: StepState) -> None:
         self.rows.append((s.time, s.penetration, s.speed, s.acceleration, s.contact_radius,
-                          s.contact_pressure, s.time_step, s.coupling_iterations, s.cavitating_cells))
+                          s.contact_pressure, s.pressure_force, s.time_step, s.coupling_iterations,
+                          s.cavitating_cells))
 
     start = handle = _record
 
@@ -63,7 +65,7 @@ class TrajectoryTracker:
 
     def arrays(self) -> dict[str, np.ndarray]:
         names = ("time", "penetration", "velocity", "acceleration", "contact_radius",
-                 "contact_pressure", "time_step", "coupling_iterations", "cavitating_cells")
+                 "contact_pressure", "pressure_force", "time_step", "coupling_iterations", "cavitating_cells")
         table = np.array(self.rows, dtype=float).reshape(-1, len(names))
         return {name: table[:, k] for k, name in enumerate(names)}
 

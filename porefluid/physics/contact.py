@@ -1,20 +1,17 @@
 """The sphere's contact geometry and the bed's force on it (no FiPy here).
 
-Notation (paper, main text and Methods):
+delta is the depth of the sphere's lowest point below the free surface
+(positive down), U = d(delta)/dt, a = D f(delta/D) the contact radius with
+f(x) = sqrt(x - x^2) for x < 1/2 and 1/2 beyond (Methods).  Newton's law,
+z down for the sphere, with every term of :class:`ContactLaw` switchable::
 
-* ``delta``: penetration of the sphere's lowest point below the free surface (m),
-  positive downward; ``speed`` U = d(delta)/dt (m/s).
-* ``a = D f(delta / D)`` the contact radius, ``f(x) = sqrt(x - x^2)`` for
-  ``x < 1/2`` and ``1/2`` otherwise (Methods, "Refined impact model").
-* Newton's law, with z pointing down for the sphere::
+    m d2(delta)/dt2 = m g - A pi a^2 max(sigma_grav - P_c, 0) - F_P - rho_f g V_sub
+                      - (1/2) C_d rho_mix pi a^2 U |U|
 
-      m d2(delta)/dt2 = m g_eff - pi a^2 sigma_contact - F_drag
-
-  ``sigma_contact = A * max(sigma_grav - P_c, 0)`` (effective-stress principle),
-  ``sigma_grav = phi0 * (rho_p - rho_f) * g * delta`` the lithostatic stress at
-  the sphere's tip, ``P_c`` the contact-averaged excess pore pressure.  With
-  gravity and drag off this is exactly the paper's dense-case law
-  ``sigma_contact = -A P_c`` whenever ``P_c < 0``.
+sigma_grav = phi0 Delta_rho g delta (the overburden at the tip), P_c the pore
+pressure averaged over the sphere's leading surface, F_P the pore pressure's
+own force on the wetted surface, V_sub the volume below the free surface.
+With only the first term and sigma_grav = 0 it is the paper's law -A P_c.
 """
 
 from __future__ import annotations
@@ -23,6 +20,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+
+from .constants import STANDARD_GRAVITY
 
 
 def contact_function(relative_penetration):
@@ -55,29 +54,41 @@ def dilatant_friction_angle(critical_friction_angle: float, dilatancy_constant: 
     return math.atan(math.tan(critical_friction_angle) + dilatancy_constant * packing_excess)
 
 
+def submerged_volume(penetration: float, diameter: float) -> float:
+    """Volume of the sphere below the free surface (a cap of height min(delta, D)), m^3."""
+    height = min(max(penetration, 0.0), diameter)
+    return math.pi * height * height * (1.5 * diameter - height) / 3.0
+
+
 @dataclass(frozen=True)
 class ContactLaw:
-    """Force on the impactor from the bed, in N, positive when it resists sinking.
+    """The bed's force on the sphere, N, positive when it resists sinking.
 
     Parameters
     ----------
     bearing_factor:
-        A, the ratio of the normal stress on the sphere to the grain contact stress.
+        A: the normal stress on the sphere over the grains' effective stress.
     lithostatic_gradient:
-        phi0 (rho_p - rho_f) g in Pa/m; 0 switches the lithostatic stress off.
+        phi0 (rho_p - rho_f) g, Pa/m (0: no overburden in the effective stress).
     drag_coefficient:
-        C_d of the inertial drag 0.5 C_d rho_mixture pi a^2 U^2; 0 switches it off.
+        C_d of the inertial drag (1/2) C_d rho_mixture pi a^2 U |U| (0: none).
     mixture_density:
-        rho_mixture = phi0 rho_p + (1 - phi0) rho_f in kg/m^3.
+        rho_mixture = phi0 rho_p + (1 - phi0) rho_f, kg/m^3.
+    pore_pressure_force:
+        Include the pore pressure's own force on the wetted surface.
+    fluid_density:
+        rho_f of the buoyancy rho_f g V_sub (0: none).
     """
 
     bearing_factor: float
     lithostatic_gradient: float = 0.0
     drag_coefficient: float = 0.0
     mixture_density: float = 0.0
+    pore_pressure_force: bool = False
+    fluid_density: float = 0.0
 
     def grain_contact_stress(self, penetration: float, contact_pressure: float) -> float:
-        """Effective stress on the grains under the sphere, A max(sigma_grav - P_c, 0), Pa.
+        """A max(sigma_grav - P_c, 0), Pa: what the grains push back with.
 
         A positive pore pressure carries the grains' weight (liquefaction); a
         negative one presses them together (the paper's transient solidification).
@@ -85,10 +96,24 @@ class ContactLaw:
         lithostatic = self.lithostatic_gradient * max(penetration, 0.0)
         return self.bearing_factor * max(lithostatic - contact_pressure, 0.0)
 
-    def force(self, penetration: float, speed: float, contact_radius_value: float,
-              contact_pressure: float) -> float:
+    def force(self, penetration: float, speed: float, contact_radius_value: float, contact_pressure: float,
+              pressure_force: float = 0.0, diameter: float = 0.0, effective_stress: float | None = None) -> float:
+        """The resisting force for a state, N.
+
+        ``pressure_force`` is F_P, ``diameter`` D (for V_sub); ``effective_stress``,
+        when given, is the grains' effective stress averaged over the leading
+        surface, max(sigma_geostatic(z) - P, 0) (the moving sphere), in place of
+        max(sigma_grav(delta) - P_c, 0) at the tip (the flat punch).
+        """
         area = math.pi * contact_radius_value ** 2
-        force = area * self.grain_contact_stress(penetration, contact_pressure)
+        if effective_stress is None:
+            force = area * self.grain_contact_stress(penetration, contact_pressure)
+        else:
+            force = area * self.bearing_factor * effective_stress
+        if self.pore_pressure_force:
+            force += pressure_force
+        if self.fluid_density > 0.0:
+            force += self.fluid_density * STANDARD_GRAVITY * submerged_volume(penetration, diameter)
         if self.drag_coefficient > 0.0:
             force += 0.5 * self.drag_coefficient * self.mixture_density * area * speed * abs(speed)
         return force

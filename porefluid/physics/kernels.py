@@ -17,6 +17,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .geometry import ball_volume_fractions
+
 SHAPES = ("gaussian", "hemisphere")
 
 
@@ -43,27 +45,9 @@ def kernel(shape: str, grid, contact_radius: float, depth: float = 0.0) -> np.nd
 
 
 def _hemisphere_fraction(grid, a: float, depth: float = 0.0) -> np.ndarray:
-    """Exact fraction of each cell's volume (r dr dz) inside the half ball r^2 + z^2 < a^2.
+    """Exact fraction of each cell's volume inside the half ball r^2 + (z + depth)^2 < a^2, z < -depth.
 
-    For a cell [r0, r1] x [u0, u1] in depth u = -z, the covered r-weighted area
-    is (1/2) * integral over u of clip(a^2 - u^2, r0^2, r1^2) - r0^2, which is
-    piecewise constant or quadratic in u between the depths where the sphere
-    crosses r1 and r0; integrating it exactly makes the source move smoothly
-    with a (sampling it would make the contact force jitter).
+    Exact (not sampled), so the source moves smoothly with a; sampling it
+    would make the contact force jitter.
     """
-    r0, r1 = grid.r_faces[:-1][None, :], grid.r_faces[1:][None, :]
-    top, bottom = -grid.z_faces[1:][:, None], -grid.z_faces[:-1][:, None]   # depth bounds of the cells
-    u0, u1 = np.clip(top - depth, 0.0, None), np.clip(bottom - depth, 0.0, None)  # below the centre
-    inner = np.sqrt(np.clip(a * a - r1 * r1, 0.0, None))  # deeper than this the chord passes r1
-    outer = np.sqrt(np.clip(a * a - r0 * r0, 0.0, None))  # deeper than this the cell row is outside
-    full_length = np.clip(np.minimum(u1, inner) - u0, 0.0, None)
-    lo = np.clip(u0, inner, outer)
-    hi = np.clip(u1, inner, outer)
-    c = a * a - r0 * r0
-
-    def antiderivative(u):
-        return c * u - u ** 3 / 3.0
-
-    partial = antiderivative(hi) - antiderivative(lo)
-    covered = (r1 * r1 - r0 * r0) * full_length + partial
-    return (covered / ((r1 * r1 - r0 * r0) * (bottom - top))).ravel()
+    return ball_volume_fractions(grid.r_faces, grid.z_faces, -depth, a, below=-depth).ravel()

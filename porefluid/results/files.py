@@ -42,13 +42,16 @@ FORMAT_VERSION = 1
 
 _TRAJECTORY_UNITS = {
     "penetration": "m", "velocity": "m/s", "acceleration": "m/s^2", "contact_radius": "m",
-    "contact_pressure": "Pa", "time_step": "s", "coupling_iterations": "1", "cavitating_cells": "1",
+    "contact_pressure": "Pa", "pressure_force": "N", "time_step": "s", "coupling_iterations": "1",
+    "cavitating_cells": "1",
 }
 _TRAJECTORY_DOCS = {
     "penetration": "depth delta of the sphere's lowest point below the free surface",
     "velocity": "U = d(delta)/dt, positive downward",
     "acceleration": "d2(delta)/dt2, positive downward (a deceleration is negative)",
-    "contact_pressure": "excess pore pressure averaged over the contact disc r < a",
+    "contact_pressure": "excess pore pressure averaged over the sphere's leading surface (the contact disc r < a "
+                        "with the flat punch)",
+    "pressure_force": "the pore pressure's own force on the sphere's wetted surface, upward positive",
 }
 @contextmanager
 def atomic_path(final_path: str | Path):
@@ -72,8 +75,9 @@ def atomic_path(final_path: str | Path):
 
 
 def _dataset(group, name, data, units, doc=None):
-    data = np.asarray(data)
-    kwargs = {"compression": "gzip", "compression_opts": 4, "shuffle": True} if data.size > 1024 else {}
+    data = data if isinstance(data, str) else np.asarray(data)  # h5py keeps a str as a variable-length string
+    kwargs = ({"compression": "gzip", "compression_opts": 4, "shuffle": True}
+              if not isinstance(data, str) and data.size > 1024 else {})
     ds = group.create_dataset(name, data=data, **kwargs)
     ds.attrs["units"] = units
     if doc:
@@ -171,7 +175,14 @@ class StoredResult:
 
     @property
     def summary(self) -> dict:
-        return {k.split("/", 1)[1]: float(v) for k, v in self.datasets.items() if k.startswith("summary/")}
+        """The summary datasets: numbers as floats, text (the stop reason) as str."""
+        values = {}
+        for key, value in self.datasets.items():
+            if key.startswith("summary/"):
+                if isinstance(value, bytes):
+                    value = value.decode()
+                values[key.split("/", 1)[1]] = value if isinstance(value, str) else float(value)
+        return values
 
 
 def read_result(path: str | Path) -> StoredResult:

@@ -63,7 +63,8 @@ def default_memory_limit() -> float:
         return float(FALLBACK_MEMORY_LIMIT)
 
 
-def _graded_count(length: float, cell_size: float, core_size: float, growth_factor: float) -> int:
+def _graded_count(length: float, cell_size: float, core_size: float, growth_factor: float,
+                  max_cell_size: float | None = None) -> int:
     """Number of cells :func:`porefluid.numerics.grid.graded_spacing` puts on [0, length] (same rule, no arrays)."""
     core_size = min(core_size, length)
     n_core = max(1, int(round(core_size / cell_size)))
@@ -71,7 +72,7 @@ def _graded_count(length: float, cell_size: float, core_size: float, growth_fact
     remaining = length - core_size
     h = core_size / n_core
     while remaining > 1e-12 * length:
-        h *= growth_factor
+        h = h * growth_factor if max_cell_size is None else min(h * growth_factor, max(max_cell_size, h))
         count += 1
         if h >= remaining or remaining - h < 0.5 * h * growth_factor:
             break
@@ -98,7 +99,7 @@ def estimate(scenario: Scenario | Scene, memory_limit: float | None = None) -> F
     imp, num, dom = scenario.impactor, scenario.numerics, scenario.domain
     cell, core = resolved.cell_size, resolved.core_size
     n_r = _graded_count(dom.radius, cell, core, num.growth_factor)
-    n_z = _graded_count(dom.depth, cell, core, num.growth_factor)
+    n_z = _graded_count(dom.depth, cell, core, num.growth_factor, resolved.path_cell_size)
     n_cells = n_r * n_z
     end_time = resolved.end_time
     dt_max = resolved.max_time_step

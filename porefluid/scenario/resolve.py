@@ -8,6 +8,7 @@ pressure equation runs); everything downstream takes the :class:`Scene`.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -15,13 +16,62 @@ from ..physics.constants import WATER_VAPOUR_PRESSURE
 from ..physics.contact import bearing_capacity_factor, dilatant_friction_angle
 from ..physics.materials import Medium, carman_kozeny_permeability, gas_compressibility
 from ..physics.numbers import SceneNumbers, scene_numbers
+from ..physics.presets import PRESET_VALUES
 from .schema import Scenario, cell_size_of, core_size_of
 
-__all__ = ["Scene", "ResolvedNumerics", "resolve", "medium_of", "pressure_model_of",
-           "DEFAULT_STEPS_PER_TIME_SCALE"]
+__all__ = ["Scene", "ResolvedModel", "ResolvedNumerics", "resolve", "resolve_model", "medium_of",
+           "pressure_model_of", "DEFAULT_STEPS_PER_TIME_SCALE", "DEFAULT_PATH_CELLS_PER_DIAMETER"]
 
 #: Steps per scene time scale in the default time-step choice.
 DEFAULT_STEPS_PER_TIME_SCALE = 200
+#: numerics.path_cell_size with the moving sphere when absent: D / 32.
+DEFAULT_PATH_CELLS_PER_DIAMETER = 32
+
+
+@dataclass(frozen=True)
+class ResolvedModel:
+    """The model a scene runs: every [model] key with the preset's value where the scenario left it out."""
+
+    preset: str
+    dilatancy_constant: float
+    bearing_factor: float | None
+    friction_angle: float | None
+    packing_evolution: bool
+    dilatancy_law: str
+    gravity: bool
+    lithostatic_stress: bool
+    drag: bool
+    drag_coefficient: float
+    pore_pressure_force: bool
+    buoyancy: bool
+    geometry: str
+    shear_zone_extent: float
+    source_shape: str
+    source_follows_sphere: bool
+    cavitation: str
+
+    @property
+    def moving_sphere(self) -> bool:
+        return self.geometry == "moving_sphere"
+
+    def as_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+def resolve_model(scenario: Scenario) -> ResolvedModel:
+    """Fill the [model] keys the scenario left out from its preset."""
+    given = scenario.model
+    preset = PRESET_VALUES[given.preset]
+    values = {}
+    for name in (f.name for f in dataclasses.fields(ResolvedModel)):
+        value = getattr(given, name)
+        values[name] = preset[name] if value is None and name in preset else value
+    # A bearing factor given in the scenario replaces the preset's friction angle (they are alternatives).
+    if given.bearing_factor is not None and given.friction_angle is None:
+        values["friction_angle"] = None
+    if values["friction_angle"] is None and values["bearing_factor"] is None:
+        values["bearing_factor"] = PRESET_VALUES["paper"]["bearing_factor"]
+    return ResolvedModel(**values)
 
 
 @dataclass(frozen=True)
@@ -31,6 +81,10 @@ class ResolvedNumerics:
     cell_size: float              # m, in the uniform core
     core_size: float              # m
     growth_factor: float
+    path_cell_size: float | None  # m, largest vertical cell below the core (None: unbounded)
+    sphere_lattice: float         # lattice of sphere positions, in core cells
+    closure_tolerance: float
+    max_closure_iterations: int
     max_time_step: float          # s
     initial_time_step_fraction: float
     ramp_fraction: float
@@ -49,6 +103,7 @@ class Scene:
     """A validated scenario with everything derived from it (built by :func:`resolve`)."""
 
     scenario: Scenario
+    model: ResolvedModel
     medium: Medium
     numbers: SceneNumbers
     numerics: ResolvedNumerics
@@ -77,9 +132,10 @@ class Scene:
         return imp.density * math.pi * imp.diameter ** 3 / 6.0
 
 
-def medium_of(scenario: Scenario) -> Medium:
+def medium_of(scenario: Scenario, model: ResolvedModel | None = None) -> Medium:
     """The :class:`Medium` of a scenario: permeability, chi, A(beta), bounds."""
-    g, f, m = scenario.grains, scenario.fluid, scenario.model
+    g, f = scenario.grains, scenario.fluid
+    m = model if model is not None else resolve_model(scenario)
     kappa = g.permeability if g.permeability is not None else carman_kozeny_permeability(g.diameter, g.packing_fraction)
     if f.is_gas:
         chi = gas_compressibility(f.ambient_pressure, f.heat_capacity_ratio)
@@ -140,18 +196,23 @@ def _max_time_step(scenario: Scenario, numbers: SceneNumbers) -> float:
 
 def resolve(scenario: Scenario) -> Scene:
     """Derive everything a run needs from a validated scenario, once."""
-    medium = medium_of(scenario)
+    model = resolve_model(scenario)
+    medium = medium_of(scenario, model)
     imp, num = scenario.impactor, scenario.numerics
     coupled = imp.motion == "coupled"
     numbers = scene_numbers(medium, imp.diameter, imp.speed, imp.density, coupled)
-    model, reason = pressure_model_of(num, numbers.compressibility_number)
+    pressure_form, reason = pressure_model_of(num, numbers.compressibility_number)
     numerics = ResolvedNumerics(
         cell_size=cell_size_of(num, imp.diameter), core_size=core_size_of(num, imp.diameter),
-        growth_factor=num.growth_factor, max_time_step=_max_time_step(scenario, numbers),
+        growth_factor=num.growth_factor,
+        path_cell_size=(num.path_cell_size if num.path_cell_size is not None else
+                        imp.diameter / DEFAULT_PATH_CELLS_PER_DIAMETER if model.moving_sphere else None),
+        sphere_lattice=num.sphere_lattice, closure_tolerance=num.closure_tolerance,
+        max_closure_iterations=num.max_closure_iterations, max_time_step=_max_time_step(scenario, numbers),
         initial_time_step_fraction=num.initial_time_step_fraction, ramp_fraction=num.ramp_fraction,
         time_order=num.time_order, end_time=_end_time(scenario, numbers),
-        pressure_model=model, pressure_model_reason=reason,
+        pressure_model=pressure_form, pressure_model_reason=reason,
         coupling_tolerance=num.coupling_tolerance, max_coupling_iterations=num.max_coupling_iterations,
         max_steps=num.max_steps,
         stop_speed=scenario.output.stop_speed_fraction * imp.speed if coupled else 0.0)
-    return Scene(scenario=scenario, medium=medium, numbers=numbers, numerics=numerics)
+    return Scene(scenario=scenario, model=model, medium=medium, numbers=numbers, numerics=numerics)

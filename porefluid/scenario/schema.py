@@ -125,22 +125,43 @@ SCHEMA: dict[str, dict[str, Key]] = {
                                doc="liquid only: cavitation threshold of the absolute pressure (default 2339 Pa, water at 20 C)"),
     },
     "model": {
-        "dilatancy_constant": Key(float, 2.5, "", 0.0, 100.0, low_open=True, doc="alpha in tan(psi) = alpha (phi - phi_c)"),
-        "bearing_factor": Key(float, 12.0, "", 0.0, 1e4, low_open=True,
-                              doc="A, normal stress on the sphere over the grain contact stress (A alpha = 30 with alpha = 2.5)"),
+        "preset": Key(str, "default", choices=("default", "paper"),
+                      doc="the model the other [model] keys default to: 'default', one model for every bed (moving "
+                          "sphere, evolving packing, bearing, pore-pressure force, buoyancy, inertial drag; "
+                          "constants from porefluid calibrate), or 'paper', the paper's main-text law exactly"),
+        "dilatancy_constant": Key(float, OPTIONAL, "", 0.0, 100.0, low_open=True,
+                                  doc="alpha in tan(psi) = alpha (phi - phi_eq) (default: the preset's; paper 2.5)"),
+        "bearing_factor": Key(float, OPTIONAL, "", 0.0, 1e4, low_open=True,
+                              doc="A, normal stress on the sphere over the grains' effective stress (paper: 12, "
+                                  "A alpha = 30); ignored when friction_angle is set"),
         "friction_angle": Key(float, OPTIONAL, "degree", 0.0, 60.0, low_open=True, high_open=True,
-                              doc="beta0 in degrees; when given, A = A(beta) with tan(beta) = tan(beta0) + alpha dphi (Methods)"),
-        "packing_evolution": Key(bool, False, doc="evolve phi by Reynolds dilatancy d(phi)/dt = -alpha gammadot phi (phi - phi_c)"),
-        "gravity": Key(bool, True, doc="weight of the sphere in Newton's law"),
-        "lithostatic_stress": Key(bool, True, doc="grain contact stress includes phi0 (rho_p - rho_f) g delta"),
-        "drag": Key(bool, False, doc="inertial drag 0.5 C_d rho_mixture pi a^2 U^2 of the mixture"),
-        "drag_coefficient": Key(float, 0.5, "", 0.0, 10.0, doc="C_d of the drag term"),
+                              doc="beta0 in degrees; A = A(beta) with tan(beta) = tan(beta0) + alpha dphi (Methods; "
+                                  "default preset: 25, glass beads)"),
+        "packing_evolution": Key(bool, OPTIONAL, doc="evolve phi by Reynolds dilatancy d ln(phi)/dt = -alpha gammadot "
+                                                     "(phi - phi_eq) (default preset: true; paper: false, phi = phi0)"),
+        "dilatancy_law": Key(str, OPTIONAL, choices=("critical_state", "viscous_number"),
+                             doc="phi_eq = phi_c (critical_state, the paper) or phi_c / (1 + sqrt(I_v)), I_v = eta "
+                                 "gammadot / sigma' (viscous_number, Boyer et al. 2011; default preset)"),
+        "gravity": Key(bool, OPTIONAL, doc="weight of the sphere in Newton's law"),
+        "lithostatic_stress": Key(bool, OPTIONAL, doc="the grains' effective stress includes the overburden "
+                                                      "phi0 (rho_p - rho_f) g delta"),
+        "drag": Key(bool, OPTIONAL, doc="inertial drag 0.5 C_d rho_mixture pi a^2 U^2 of the mixture"),
+        "drag_coefficient": Key(float, OPTIONAL, "", 0.0, 10.0, doc="C_d of the drag term (default preset: from "
+                                                                      "porefluid calibrate)"),
+        "pore_pressure_force": Key(bool, OPTIONAL, doc="the pore pressure's own force on the sphere's wetted surface"),
+        "buoyancy": Key(bool, OPTIONAL, doc="buoyancy rho_f g V_submerged of the interstitial fluid"),
+        "geometry": Key(str, OPTIONAL, choices=("moving_sphere", "flat_punch"),
+                        doc="the impermeable sphere moving through the bed (cells and faces it covers cut out "
+                            "exactly), or the paper's contact disc on the undeformed surface"),
+        "shear_zone_extent": Key(float, OPTIONAL, "", 0.5, 10.0,
+                                 doc="radius of the sheared zone in contact radii (default preset: exp((pi/2) "
+                                     "tan 25 deg) = 2.08, the depth of Terzaghi's failure zone; paper: 1)"),
         "source_shape": Key(str, "hemisphere", choices=("hemisphere", "gaussian"),
-                            doc="shear-rate kernel under the contact: compact half ball of radius a, or a Gaussian "
-                                "of width a (see porefluid.physics.kernels)"),
-        "source_follows_sphere": Key(bool, False,
+                            doc="shear-rate kernel under the contact: compact half ball, or a Gaussian "
+                                "(see porefluid.physics.kernels)"),
+        "source_follows_sphere": Key(bool, OPTIONAL,
                                      doc="once delta > D/2 the kernel's centre follows the sphere's equator down "
-                                         "(default: the paper's flat punch, the kernel stays at the surface)"),
+                                         "(paper: false, the kernel stays at the surface)"),
         "cavitation": Key(str, "clip", choices=("clip", "error"),
                           doc="absolute pressure below the vapour pressure (liquid) or zero (gas): clip it there, or stop with an error"),
     },
@@ -155,6 +176,15 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "core_size": Key(float, OPTIONAL, "m", 1e-6, 100.0,
                          doc="extent of the uniform core in r and -z (default 0.75 D, which holds a = D/2)"),
         "growth_factor": Key(float, 1.08, "", 1.0, 1.5, doc="ratio of neighbouring cell sizes outside the core"),
+        "path_cell_size": Key(float, OPTIONAL, "m", 1e-7, 1.0,
+                              doc="largest vertical cell below the core, so a sinking sphere stays resolved to the "
+                                  "bottom (default D/32 with the moving sphere, unbounded with the flat punch)"),
+        "sphere_lattice": Key(float, 0.5, "", 0.01, 4.0,
+                              doc="moving sphere: the operator is factorised for positions on a lattice of this "
+                                  "many core cells and interpolated linearly between neighbouring positions"),
+        "closure_tolerance": Key(float, 1e-7, "", 1e-15, 1e-3,
+                                 doc="relative tolerance of the pore pressure in the dilatancy closure's iterations"),
+        "max_closure_iterations": Key(int, 60, "", 1, 10000, doc="iterations of the dilatancy closure per solve"),
         "time_step": Key(float, OPTIONAL, "s", 1e-12, 10.0,
                          doc="largest time step (default: the scene's time scale / 200, see porefluid.scenario.resolve)"),
         "initial_time_step_fraction": Key(float, 1.0 / 64.0, "", 1e-6, 1.0,

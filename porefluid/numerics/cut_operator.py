@@ -1,0 +1,241 @@
+"""The Darcy operator with what the sphere covers cut out, factorised on a lattice of its positions.
+
+FiPy assembles the diffusion operator once; its face conductances are kept,
+and for a sphere whose tip is at depth delta each face conducts in proportion
+to its area outside the sphere and each cell stores in proportion to its
+volume outside it (:mod:`porefluid.numerics.body`), so the operator is exact
+and continuous in delta.  A covered face keeps a conductance ``LEAK`` times
+its own: the sphere's inside then carries the harmonic extension of the
+surrounding pressure (no cell is isolated, no matrix is singular) while the
+flux through the sphere stays ~1e-9 of the flux around it.
+
+What the sphere covers is a function of delta: the whole sphere below the
+surface (``model.geometry = "moving_sphere"``) or only the paper's contact
+disc on the surface (``"flat_punch"``).  Refactorising at every step would cost ~35 triangular solves a step, so the
+operator is factorised only at sphere positions on a lattice delta_k = k s
+(s = ``sphere_lattice`` core cells), and a solution at delta in
+[delta_k, delta_k+1] is the linear interpolation of the two lattice
+positions' solutions (each with the same right-hand side): continuous and
+piecewise linear in delta, its error that of the interpolation, O(s^2) in the
+smooth parts.  Factors are kept for a few recent (position, storage weight,
+diagonal) keys.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from collections import OrderedDict
+from typing import Callable
+
+import numpy as np
+import scipy.sparse as sparse
+import scipy.sparse.linalg as sparse_linalg
+
+from .body import BodyCover
+from .grid import AxisymmetricGrid
+from .operator import assemble_diffusion_matrix
+
+logger = logging.getLogger(__name__)
+
+#: Conductance (and storage) left to a face (cell) the sphere covers, relative to its own.
+LEAK = 1e-9
+#: Factors kept (the two lattice positions of the current interval, times a few storage weights).
+FACTOR_CACHE_SIZE = 8
+
+
+def factorize(matrix: sparse.csc_matrix) -> sparse_linalg.SuperLU:
+    """LU of a symmetric positive definite operator: symmetric ordering, no pivoting needed."""
+    return sparse_linalg.splu(matrix, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                              options={"SymmetricMode": True})
+
+
+class CutOperator:
+    """c M(delta) + K(delta) [+ diag(extra)] with the sphere's cover at depth delta cut out, and its solves.
+
+    Parameters
+    ----------
+    grid:
+        The axisymmetric grid.
+    mobility:
+        kappa / eta, m^2/(Pa s).
+    storage:
+        chi (1 - phi0), 1/Pa.
+    far_field:
+        "wall" or "drained" side and bottom.
+    cover_at:
+        ``cover_at(penetration) -> BodyCover``: what the sphere covers with its tip there.
+    lattice_spacing:
+        Spacing s of the factorised sphere positions, m.
+    """
+
+    def __init__(self, grid: AxisymmetricGrid, mobility: float, storage: float, far_field: str,
+                 cover_at: Callable[[float], BodyCover], lattice_spacing: float):
+        start = time.perf_counter()
+        self.grid = grid
+        self.cover = cover_at
+        self.lattice_spacing = lattice_spacing
+        self.storage = storage
+        mesh = grid.mesh
+        far = mesh.facesRight | mesh.facesBottom if far_field == "drained" else None
+        drained = mesh.facesTop if far is None else (mesh.facesTop | far)
+        closed = assemble_diffusion_matrix(grid, mobility, far)
+        open_top = assemble_diffusion_matrix(grid, mobility, drained)
+        n_r, n_z = grid.n_r, grid.n_z
+        index = np.arange(grid.n_cells).reshape(n_z, n_r)
+        closed = closed.tocsr()
+        # FiPy assembles -K (div grad): an interior face's conductance is its off-diagonal entry.
+        self.radial_conductance = np.asarray(closed[index[:, :-1].ravel(), index[:, 1:].ravel()]).reshape(n_z, n_r - 1)
+        self.axial_conductance = np.asarray(closed[index[:-1, :].ravel(), index[1:, :].ravel()]).reshape(n_z - 1, n_r)
+        # The drained surface's conductances: what FiPy added to the diagonal of the top cells.
+        self.top_conductance = (closed.diagonal() - open_top.diagonal()).reshape(n_z, n_r)[-1]
+        # The far field's (drained walls or nothing): the diagonal beyond the interior faces.
+        interior = np.zeros((n_z, n_r))
+        interior[:, :-1] += self.radial_conductance
+        interior[:, 1:] += self.radial_conductance
+        interior[:-1] += self.axial_conductance
+        interior[1:] += self.axial_conductance
+        self.far_diagonal = -closed.diagonal().reshape(n_z, n_r) - interior
+        self.far_diagonal[np.abs(self.far_diagonal) < 1e-12 * np.abs(interior).max()] = 0.0
+        self.volumes = grid.cell_volumes.reshape(n_z, n_r)
+        self._index = index
+        # The CSC pattern of the 5-point operator, filled by value arrays in a fixed order.
+        rows = np.concatenate([index[:, :-1].ravel(), index[:, 1:].ravel(), index[:-1].ravel(), index[1:].ravel(),
+                               index.ravel()])
+        cols = np.concatenate([index[:, 1:].ravel(), index[:, :-1].ravel(), index[1:].ravel(), index[:-1].ravel(),
+                               index.ravel()])
+        pattern = sparse.csc_matrix((np.arange(1, len(rows) + 1, dtype=float), (rows, cols)),
+                                    shape=(grid.n_cells, grid.n_cells))
+        pattern.sort_indices()
+        self._csc_indices, self._csc_indptr = pattern.indices, pattern.indptr
+        self._csc_order = pattern.data.astype(np.int64) - 1  # position in the concatenated value array
+        self._covers: OrderedDict[int, BodyCover] = OrderedDict()
+        self._operators: OrderedDict[int, tuple] = OrderedDict()
+        self._factors: OrderedDict[tuple, sparse_linalg.SuperLU] = OrderedDict()
+        self.n_factorizations = 0
+        self.n_solves = 0
+        self.assembly_time = time.perf_counter() - start
+        self.factorization_time = 0.0
+        self.solve_time = 0.0
+
+    # ------------------------------------------------------------------ geometry
+    def bracket(self, penetration: float) -> tuple[int, float]:
+        """(k, w): the lattice interval [k s, (k + 1) s] holding delta and the weight of k + 1."""
+        position = max(penetration, 0.0) / self.lattice_spacing
+        k = int(math.floor(position))
+        return k, position - k
+
+    def member(self, k: int) -> tuple:
+        """The key of lattice position k (an operator the solves can name)."""
+        return ("lattice", k)
+
+    @staticmethod
+    def exact(penetration: float) -> tuple:
+        """The key of the operator at exactly this penetration (off the lattice)."""
+        return ("exact", float(penetration))
+
+    def _member_cover(self, member: tuple) -> BodyCover:
+        cover = self._covers.get(member)
+        if cover is None:
+            kind, value = member
+            cover = self.cover(value * self.lattice_spacing if kind == "lattice" else value)
+            self._covers[member] = cover
+            while len(self._covers) > FACTOR_CACHE_SIZE:
+                self._covers.popitem(last=False)
+        return cover
+
+    def _open_parts(self, k: tuple):
+        """(radial, axial, top, cell) open fractions of an operator, with the LEAK floor."""
+        cached = self._operators.get(k)
+        if cached is None:
+            c = self._member_cover(k)
+
+            def opening(covered):
+                return 1.0 - (1.0 - LEAK) * covered
+
+            cached = (opening(c.radial[:, 1:-1]), opening(c.axial[1:-1, :]), opening(c.axial[-1]), opening(c.cells))
+            self._operators[k] = cached
+            while len(self._operators) > FACTOR_CACHE_SIZE:
+                self._operators.popitem(last=False)
+        return cached
+
+    def storage_diagonal(self, k: tuple) -> np.ndarray:
+        """M_k = chi (1 - phi0) x the open volume of each cell of operator k (r dr dz), flat."""
+        return (self.storage * self.volumes * self._open_parts(k)[3]).ravel()
+
+    def bed_volume(self, k: tuple) -> np.ndarray:
+        """The volume of bed of each cell of operator k (r dr dz, the sphere's part removed), flat."""
+        return (self.volumes * self._open_parts(k)[3]).ravel()
+
+    # ------------------------------------------------------------------ operator
+    def _values(self, k: tuple, storage_weight: float, extra_diagonal) -> tuple[np.ndarray, np.ndarray]:
+        radial_open, axial_open, top_open, cell_open = self._open_parts(k)
+        gr = self.radial_conductance * radial_open
+        gz = self.axial_conductance * axial_open
+        diagonal = self.far_diagonal.copy()
+        diagonal[:, :-1] += gr
+        diagonal[:, 1:] += gr
+        diagonal[:-1] += gz
+        diagonal[1:] += gz
+        diagonal[-1] += self.top_conductance * top_open
+        if storage_weight:
+            diagonal += storage_weight * self.storage * self.volumes * cell_open
+        diagonal = diagonal.ravel()
+        if extra_diagonal is not None:
+            diagonal = diagonal + extra_diagonal
+        return np.concatenate([-gr.ravel(), -gr.ravel(), -gz.ravel(), -gz.ravel(), diagonal]), diagonal
+
+    def matrix(self, k: tuple, storage_weight: float, extra_diagonal=None) -> sparse.csc_matrix:
+        """c M_k + K_k (+ diag(extra)) as a CSC matrix."""
+        values, _ = self._values(k, storage_weight, extra_diagonal)
+        n = self.grid.n_cells
+        return sparse.csc_matrix((values[self._csc_order], self._csc_indices, self._csc_indptr), shape=(n, n))
+
+    def apply(self, k: tuple, storage_weight: float, pressure: np.ndarray) -> np.ndarray:
+        """(c M_k + K_k) P, without assembling a matrix."""
+        radial_open, axial_open, top_open, cell_open = self._open_parts(k)
+        p = pressure.reshape(self.grid.n_z, self.grid.n_r)
+        flux_r = self.radial_conductance * radial_open * (p[:, :-1] - p[:, 1:])
+        flux_z = self.axial_conductance * axial_open * (p[:-1] - p[1:])
+        result = self.far_diagonal * p
+        result[:, :-1] += flux_r
+        result[:, 1:] -= flux_r
+        result[:-1] += flux_z
+        result[1:] -= flux_z
+        result[-1] += self.top_conductance * top_open * p[-1]
+        if storage_weight:
+            result += storage_weight * self.storage * self.volumes * cell_open * p
+        return result.ravel()
+
+    def factor(self, k: tuple, storage_weight: float, extra_diagonal=None, tag: int = 0) -> sparse_linalg.SuperLU:
+        """The LU of c M_k + K_k (+ diag(extra)); ``tag`` names the extra diagonal's version."""
+        key = (k, storage_weight, tag)
+        lu = self._factors.get(key)
+        if lu is None:
+            start = time.perf_counter()
+            lu = factorize(self.matrix(k, storage_weight, extra_diagonal))
+            self.factorization_time += time.perf_counter() - start
+            self.n_factorizations += 1
+            self._factors[key] = lu
+            while len(self._factors) > FACTOR_CACHE_SIZE:
+                self._factors.popitem(last=False)
+        else:
+            self._factors.move_to_end(key)
+        return lu
+
+    def diagonal(self, k: tuple, storage_weight: float) -> np.ndarray:
+        """The diagonal of c M_k + K_k, flat (to judge how stiff an extra diagonal is against it)."""
+        return self._values(k, storage_weight, None)[1]
+
+    def drop_factors(self, k: tuple | None = None) -> None:
+        """Forget cached factors (of lattice position k, or all): their extra diagonal is stale."""
+        for key in [key for key in self._factors if k is None or key[0] == k]:
+            del self._factors[key]
+
+    def solve(self, lu: sparse_linalg.SuperLU, rhs: np.ndarray) -> np.ndarray:
+        start = time.perf_counter()
+        x = lu.solve(rhs)
+        self.n_solves += 1 if rhs.ndim == 1 else rhs.shape[1]
+        self.solve_time += time.perf_counter() - start
+        return x

@@ -1,0 +1,51 @@
+"""Reynolds dilatancy: how a sheared packing dilates or compacts, and where it stops (no FiPy).
+
+The packing fraction relaxes towards an equilibrium value at a rate set by
+the shear (Roux & Radjai 1998; Pailha & Pouliquen, JFM 633, 115, 2009):
+
+    d ln(phi)/dt = -alpha gammadot (phi - phi_eq)            (tan psi = alpha (phi - phi_eq))
+
+Two equilibria (``model.dilatancy_law``):
+
+* ``"critical_state"``: phi_eq = phi_c, the paper's law (eq. 1);
+* ``"viscous_number"``: phi_eq = phi_c / (1 + sqrt(I)), I = eta gammadot / p_g
+  (Boyer, Guazzelli & Pouliquen, PRL 107, 188301, 2011), with p_g the stress
+  the grains carry: their effective stress sigma' = sigma_geostatic - P, and
+  at least what sheared grains carry out of contact, s = rho_p d^2 gammadot^2 +
+  eta gammadot (collisional, as in D-Claw's N = eta gammadot / (rho_p d^2
+  gammadot^2 + sigma'), and viscous).
+  Where sigma' >> eta gammadot it is the critical-state law; where the pore
+  pressure carries the grains (sigma' -> 0) phi_eq falls, so the grains out of
+  contact stop compacting and a loose bed's pore pressure cannot exceed what
+  its grains weigh.
+
+sigma' enters smoothly: p_g = s + s log(1 + exp(sigma'/s)), which is
+sigma' + s beyond a few s and never below s.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+LAWS = ("critical_state", "viscous_number")
+
+
+def grain_stress(effective_stress, collisional_stress):
+    """(p_g, d p_g / d sigma'): the stress the grains carry, smooth in sigma' and at least the collisional one."""
+    s = np.maximum(collisional_stress, 1e-300)
+    x = effective_stress / s
+    # softplus, written to stay finite for large |x|
+    softplus = np.where(x > 30.0, x, np.log1p(np.exp(np.minimum(x, 30.0))))
+    sigmoid = np.where(x > 30.0, 1.0, 1.0 / (1.0 + np.exp(-np.maximum(x, -700.0))))
+    return s * (1.0 + softplus), sigmoid
+
+
+def equilibrium_packing(critical_packing_fraction: float, viscosity: float, shear_rate, stress):
+    """phi_eq = phi_c / (1 + sqrt(eta gammadot / p_g)) for a grain stress p_g > 0 (Pa)."""
+    return critical_packing_fraction / (1.0 + np.sqrt(viscosity * shear_rate / stress))
+
+
+def equilibrium_packing_slope(critical_packing_fraction: float, viscosity: float, shear_rate, stress):
+    """d phi_eq / d p_g, 1/Pa (>= 0)."""
+    root = np.sqrt(viscosity * shear_rate / stress)
+    return critical_packing_fraction * 0.5 * root / (stress * (1.0 + root) ** 2)

@@ -1,0 +1,63 @@
+"""A ball on an axisymmetric tensor grid: the exact fractions of cells and faces it covers.
+
+The ball (radius R, centre on the axis at height z_c) meets a cell
+[r0, r1] x [z0, z1] in a volume (per radian) of
+(1/2) integral (clip(R^2 - (z - z_c)^2, r0^2, r1^2) - r0^2) dz, which is
+integrated in closed form, so every fraction is exact and continuous in z_c.
+Arrays are (n_z, n_r) for cells, with faces r_faces and z_faces increasing.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def _covered_integral(s, radius_squared, low, high):
+    """G(s) = integral_0^s (clip(R^2 - t^2, low, high) - low) dt, odd in s (arrays broadcast).
+
+    Written as an integral of the excess over ``low`` so that a cell the ball
+    misses gets exactly zero (no cancellation of two equal large terms).
+    """
+    s_high = np.sqrt(np.clip(radius_squared - high, 0.0, None))  # |t| below this: clip at high
+    s_low = np.sqrt(np.clip(radius_squared - low, 0.0, None))    # |t| above this: nothing covered
+    u = np.abs(s)
+    middle = np.clip(u, s_high, s_low)
+    # integral of R^2 - low - t^2 from s_high to middle, factorised against cancellation.
+    arc = (middle - s_high) * (radius_squared - low - (middle * middle + middle * s_high + s_high * s_high) / 3.0)
+    return np.sign(s) * ((high - low) * np.minimum(u, s_high) + arc)
+
+
+def ball_volume_fractions(r_faces, z_faces, centre_z: float, radius: float, below: float | None = None) -> np.ndarray:
+    """Fraction of each cell's volume (r dr dz) inside the ball of ``radius`` centred at (0, centre_z).
+
+    With ``below``, only the part of the ball under the plane z = below counts.
+    Returns an (n_z, n_r) array.
+    """
+    r0, r1 = np.asarray(r_faces[:-1])[None, :], np.asarray(r_faces[1:])[None, :]
+    z0, z1 = np.asarray(z_faces[:-1])[:, None], np.asarray(z_faces[1:])[:, None]
+    if below is not None:
+        z1 = np.minimum(z1, below)
+        z0 = np.minimum(z0, z1)
+    low, high = r0 * r0, r1 * r1
+    R2 = radius * radius
+    covered = _covered_integral(z1 - centre_z, R2, low, high) - _covered_integral(z0 - centre_z, R2, low, high)
+    full = (high - low) * (np.asarray(z_faces[1:]) - np.asarray(z_faces[:-1]))[:, None]
+    return np.clip(covered / full, 0.0, 1.0)
+
+
+def radial_face_fractions(r_faces, z_faces, centre_z: float, radius: float) -> np.ndarray:
+    """Covered fraction of the faces r = r_faces[i] (cylinder segments), (n_z, n_r + 1)."""
+    r = np.asarray(r_faces)[None, :]
+    half_height = np.sqrt(np.clip(radius * radius - r * r, 0.0, None))
+    z0, z1 = np.asarray(z_faces[:-1])[:, None], np.asarray(z_faces[1:])[:, None]
+    inside = np.clip(np.minimum(z1, centre_z + half_height) - np.maximum(z0, centre_z - half_height), 0.0, None)
+    return inside / (z1 - z0)
+
+
+def axial_face_fractions(r_faces, z_faces, centre_z: float, radius: float) -> np.ndarray:
+    """Covered fraction of the faces z = z_faces[j] (annuli), (n_z + 1, n_r)."""
+    z = np.asarray(z_faces)[:, None]
+    chord_squared = np.clip(radius * radius - (z - centre_z) ** 2, 0.0, None)
+    r0, r1 = np.asarray(r_faces[:-1])[None, :], np.asarray(r_faces[1:])[None, :]
+    low, high = r0 * r0, r1 * r1
+    return (np.clip(chord_squared, low, high) - low) / (high - low)

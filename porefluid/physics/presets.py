@@ -1,0 +1,56 @@
+"""The two models a scene can run (``model.preset``), as the values of every model key they set.
+
+* ``"paper"``: the paper's main-text law exactly (frozen packing, sigma = -A P_c,
+  the flat punch at the surface, A alpha = 30 with alpha = 2.5), which the
+  Fig. 3 collapse checks;
+* ``"default"``: one model for every bed.  The sphere moves through the bed
+  as an impermeable body with its sheared zone; the packing evolves towards
+  phi_eq(I_v); the force on it is the grains' bearing stress, the pore
+  pressure's own force, buoyancy and the mixture's inertial drag.
+
+The default's constitutive constants are fixed once for glass beads by
+``porefluid calibrate`` (:mod:`porefluid.studies.calibration`), which prints
+them with their residuals; a key given in a scenario file wins over its preset.
+"""
+
+from __future__ import annotations
+
+import math
+
+PRESETS = ("default", "paper")
+
+#: Critical-state friction angle of glass beads, degrees: the repose angle of
+#: smooth glass beads (22-25 degrees) and the Methods' beta0 = 25 degrees; with
+#: it, A(beta0) = 10.7 and the Katsuragi & Durian friction term k = A rho_g g pi D^2/4.
+GLASS_BEAD_FRICTION_ANGLE = 25.0
+
+
+def terzaghi_failure_depth(friction_angle_degrees: float) -> float:
+    """Depth of the bearing-capacity failure zone under a rough footing, in half-widths: exp((pi/2) tan beta).
+
+    Terzaghi's mechanism (active wedge, log-spiral fan r0 exp(theta tan beta),
+    passive wedge) under a footing of width B = 2a reaches (1/2) exp((pi/2)
+    tan beta) B below it: 2.08 a for beta = 25 degrees.  It sets the extent of
+    the sheared zone the sphere carries, before any comparison with data.
+    """
+    return math.exp(0.5 * math.pi * math.tan(math.radians(friction_angle_degrees)))
+
+
+#: The values each preset gives to the model keys a scenario leaves out.
+PRESET_VALUES = {
+    "paper": {
+        "dilatancy_constant": 2.5, "bearing_factor": 12.0, "friction_angle": None,
+        "packing_evolution": False, "dilatancy_law": "critical_state",
+        "gravity": False, "lithostatic_stress": False, "drag": False, "drag_coefficient": 0.5,
+        "pore_pressure_force": False, "buoyancy": False, "geometry": "flat_punch",
+        "source_follows_sphere": False, "shear_zone_extent": 1.0,
+    },
+    "default": {
+        # alpha and C_d: porefluid calibrate (Fig. 3 collapse and the Uehara law); beta0 as above.
+        "dilatancy_constant": 4.0, "bearing_factor": None, "friction_angle": GLASS_BEAD_FRICTION_ANGLE,
+        "packing_evolution": True, "dilatancy_law": "viscous_number",
+        "gravity": True, "lithostatic_stress": True, "drag": True, "drag_coefficient": 2.0,
+        "pore_pressure_force": True, "buoyancy": True, "geometry": "moving_sphere",
+        "source_follows_sphere": True, "shear_zone_extent": terzaghi_failure_depth(GLASS_BEAD_FRICTION_ANGLE),
+    },
+}
