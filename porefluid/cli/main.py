@@ -33,6 +33,7 @@ EXTERNAL_COMMANDS = {
     "compare": "porefluid.cli.compare:add_command",
     "crossover": "porefluid.cli.crossover:add_command",
     "phase-diagram": "porefluid.cli.phase_diagram:add_command",
+    "calibrate": "porefluid.cli.calibrate:add_command",
 }
 
 

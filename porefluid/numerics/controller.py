@@ -8,6 +8,7 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from ..physics.numbers import SceneNumbers
 from ..scenario.feasibility import check_feasible
@@ -93,12 +94,18 @@ class Simulation:
         return self.problem.grid
 
     def run(self, trackers=(), progress=None, cancel=None) -> SimulationResult:
-        """Integrate to the end time or the stop rule.
+        """Integrate to the end time or the stop rule (BLAS on one thread, see :func:`_run`).
 
         ``trackers``: extra :class:`~porefluid.numerics.trackers.Tracker` objects;
         ``progress``: optional ``callback(fraction)``; ``cancel``: optional
         ``callable() -> bool``, checked between steps (True raises :class:`Cancelled`).
         """
+        # The loop's dense algebra is small (vectors of the grid, a few dozen columns): BLAS threads
+        # cost more than they give, and stall outright when the other cores are busy.
+        with threadpool_limits(limits=1, user_api="blas"):
+            return self._run(trackers, progress, cancel)
+
+    def _run(self, trackers, progress, cancel) -> SimulationResult:
         wall_start = time.perf_counter()
         scene, problem, num = self.scene, self.problem, self.scene.numerics
         n_cells = problem.grid.n_cells

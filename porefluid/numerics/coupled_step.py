@@ -36,15 +36,14 @@ PACKING_TOLERANCE = 1e-14
 SLOW_CONTRACTION = 0.1
 #: Fresh factors a step may ask for before the iteration gives up.
 MAX_REFRESHES = 8
-BLOCK_CLOSURE = False
 #: Halvings of a Newton step the backtracking tries.
 LINE_SEARCH_HALVINGS = 8
 #: Iterates the Anderson mixing remembers.
 ANDERSON_DEPTH = 3
 #: Iterations the lattice (factors without the closure) gets before the closure goes into the factors.
 LATTICE_PATIENCE = 12
-#: How the cut operator meets a pressure-dependent source away from the first contact.
-LATTICE_MODE_WITH_CLOSURE = "lattice"
+#: Steps in the stiff mode before the lattice is tried again.
+LATTICE_RETRY = 25
 #: A contact radius below this many core cells is solved with the exact operator, not the lattice.
 EXACT_CONTACT_CELLS = 8
 
@@ -83,6 +82,7 @@ class SolverMemory:
     last_step: float = 0.0
     refreshes: int = 0             # factor rebuilds for the closure, over the run
     stiff_steps: int = 0           # steps whose closure needed its diagonal in the factors
+    steps_since_stiff: int = 0
 
 
 @dataclass(frozen=True)
@@ -188,21 +188,28 @@ class Source:
 
 
 def contact_state(problem: DiscreteProblem, geometry: Geometry, pressure: np.ndarray):
-    """(P_c, F_P, sigma'_c): on the sphere's leading surface, the pressure's average, its force on the
-    wetted surface (up positive), and the grains' effective stress averaged there (None with the flat punch)."""
+    """(P_c, F_P, sigma'_c, s) on the sphere's leading surface.
+
+    The pressure's average, its force on the wetted surface (up positive), the
+    grains' effective stress averaged there (None with the flat punch), and the
+    share of their geostatic stress the grains still carry there (1 when they
+    carry it all or more, 0 when the pore pressure carries it).
+    """
     projected = geometry.cover.projected.ravel()
     leading = np.maximum(projected, 0.0)
     total = leading.sum()
     if total <= 0.0:
-        return float(pressure[problem.grid.top_cells[0]]), 0.0, (0.0 if problem.moving_sphere else None)
+        return float(pressure[problem.grid.top_cells[0]]), 0.0, (0.0 if problem.moving_sphere else None), 1.0
     contact = float(leading @ pressure / total)
     force = 2.0 * math.pi * float(projected @ pressure)
-    effective = None
+    effective, share = None, 1.0
     if problem.moving_sphere:
         # The overburden where the surface is, less the pore pressure there (the grains cannot pull).
+        geostatic = float(leading @ problem.geostatic_stress / total)
         stress = problem.geostatic_stress - pressure if problem.model.lithostatic_stress else -pressure
         effective = float(leading @ np.maximum(stress, 0.0) / total)
-    return contact, force, effective
+        share = effective / geostatic if geostatic > 0.0 else 1.0
+    return contact, force, effective, share
 
 
 def clip_to_bound(problem: DiscreteProblem, pressure: np.ndarray) -> tuple[np.ndarray, int]:
@@ -230,10 +237,12 @@ class Operators:
     ``"lattice"``: with the cut operator, the two lattice positions around the
     predicted penetration (their solutions interpolated), factors without the
     closure's diagonal; with the paper's disc, the one exact operator at each
-    iterate's contact radius.  ``"exact"``: the cut operator at the predicted
-    penetration itself, its factor carrying the closure's diagonal: a stiff
-    closure (the pore pressure pinned by the grains' effective stress) needs
-    it, since an interpolation of two solutions only pins their mean.
+    iterate's contact radius.  ``"nearest"``: the nearest lattice position
+    alone, its factor carrying the closure's diagonal: a stiff closure (the
+    pore pressure pinned by the grains' effective stress) needs it, since an
+    interpolation of two solutions only pins their mean.  ``"exact"``: the cut
+    operator at the predicted penetration itself (a first contact a few cells
+    wide changes too much between lattice positions).
     """
 
     def __init__(self, problem: DiscreteProblem, penetration: float, weight: float, form: str,
@@ -290,22 +299,8 @@ class Operators:
         return self.problem.disc.solve(rhs, self.weight, closed)
 
     def correct(self, residuals, closed, stiffness):
-        """Chord corrections of the members' fields for residuals (each (n,) or (n, m)).
-
-        Lattice mode with the closure: its diagonal E only acts on the
-        interpolated (mean) field, so the mean is corrected with the factor of
-        A_k + E and each member then with its own A_j:
-        d_m = (A_k + E)^-1 sum_j w_j r_j,   d_j = A_j^-1 (r_j - E d_m).
-        """
-        if stiffness is None or self.mode != "lattice" or self.problem.cut is None or self.form == "undrained" \
-                or not BLOCK_CLOSURE:
-            return [self.solve(m, r, closed, stiffness) for m, r in zip(self.members, residuals)]
-        cut = self.problem.cut
-        mean_residual = sum(w * r for w, r in zip(self._weights, residuals))
-        lu = cut.factor(self.members[0], self.weight, self.memory.closure_diagonal, self.memory.closure_tag)
-        mean = cut.solve(lu, mean_residual)
-        coupling = stiffness[:, None] * mean if mean.ndim > 1 else stiffness * mean
-        return [self.solve(m, r - coupling, closed, None) for m, r in zip(self.members, residuals)]
+        """Chord corrections of the members' fields for residuals (each (n,) or (n, m))."""
+        return [self.solve(m, r, closed, stiffness) for m, r in zip(self.members, residuals)]
 
     def refresh(self, stiffness: np.ndarray) -> None:
         """Make the closure's factor carry its current diagonal."""
@@ -339,7 +334,13 @@ class AndersonMixer:
             return u, fields
         g = np.array(self.updates)
         differences = (g[1:] - g[:-1]).T
-        gamma, *_ = np.linalg.lstsq(differences, g[-1], rcond=None)
+        # The normal equations of the small least-squares problem (a few columns), lightly regularised.
+        normal = differences.T @ differences
+        normal[np.diag_indices_from(normal)] *= 1.0 + 1e-10
+        try:
+            gamma = np.linalg.solve(normal, differences.T @ g[-1])
+        except np.linalg.LinAlgError:
+            return u, fields
         images = np.array(self.points)
         mixed = images[-1] - (images[1:] - images[:-1]).T @ gamma
         n = len(fields[0])
@@ -359,7 +360,10 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
     weight = 0.0 if form == "quasi_static" else c1 / dt
     closure = problem.pressure_dependent_source
     cut_in_use = problem.cut is not None and form != "undrained"
-    mode = LATTICE_MODE_WITH_CLOSURE if closure else "lattice"
+    mode = "lattice"
+    if closure and memory.stiff_steps and memory.steps_since_stiff < LATTICE_RETRY:
+        # The last steps needed the closure in the factors: start there, try the lattice now and then.
+        mode = "nearest"
     predicted = (pen_old + dt * (speed + dt * acceleration_now if coupled else scene.impact_speed)) / c1
     if cut_in_use and problem.geometry(predicted).contact_radius < EXACT_CONTACT_CELLS * num.cell_size:
         # A contact a few cells wide changes too much between lattice positions to interpolate.
@@ -398,9 +402,9 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
 
         def newton_residual(u_trial: float, pen: float, geometry: Geometry, pressure: np.ndarray):
             # The sphere feels the pressure the fluid can sustain (held at its cavitation bound).
-            contact, force, effective = contact_state(problem, geometry, clip_to_bound(problem, pressure)[0])
+            contact, force, effective, share = contact_state(problem, geometry, clip_to_bound(problem, pressure)[0])
             acc = problem.gravity - law.force(pen, u_trial, geometry.contact_radius, contact, force,
-                                              scene.diameter, effective) / scene.mass
+                                              scene.diameter, effective, share) / scene.mass
             return c1 * u_trial - speed_old - dt * acc
 
         def evaluate(u_trial: float, fields_trial):
@@ -498,18 +502,22 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
     u_start = speed + dt * acceleration_now if coupled else scene.impact_speed
     outcome = attempt(mode)
     if outcome is None:
-        memory.stiff_steps += 1
         mode = "nearest"
         outcome = attempt(mode)
+    if mode == "nearest":
+        memory.stiff_steps += 1
+        memory.steps_since_stiff = 0
+    else:
+        memory.steps_since_stiff += 1
     ops, u, fields, iterations, stiffness = outcome
     pen = (pen_old + dt * u) / c1
     pressure, cavitating = clip_to_bound(problem, sum(w * f for w, f in zip(ops.weights(pen), fields)))
     geometry = problem.geometry(pen)
     source = Source(problem, geometry, u, dt, coefficients, history)
     _, _, _, log_active = source.evaluate(pressure)
-    contact, force, effective = contact_state(problem, geometry, pressure)
+    contact, force, effective, share = contact_state(problem, geometry, pressure)
     acc = problem.gravity - law.force(pen, u, geometry.contact_radius, contact, force, scene.diameter,
-                                      effective) / scene.mass
+                                      effective, share) / scene.mass
     memory.older_members, memory.older_fields = memory.members, memory.fields
     memory.members, memory.fields, memory.last_step = ops.members, fields, dt
     solution = PressureSolution(pressure, source.log_packing(log_active), geometry.contact_radius, contact, force,

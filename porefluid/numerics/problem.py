@@ -58,6 +58,7 @@ class DiscreteProblem:
             bearing_factor=medium.bearing_factor,
             lithostatic_gradient=medium.lithostatic_gradient if model.lithostatic_stress else 0.0,
             drag_coefficient=model.drag_coefficient if model.drag else 0.0,
+            liquid_drag_coefficient=model.liquid_drag_coefficient,
             mixture_density=medium.mixture_density,
             pore_pressure_force=model.pore_pressure_force,
             fluid_density=medium.fluid_density if model.buoyancy else 0.0)
@@ -73,7 +74,8 @@ class DiscreteProblem:
         self.collisional_density = medium.grain_density * sc.grains.diameter ** 2
         self.log_initial_packing = math.log(medium.packing_fraction)
         self.bottom_depth = dom.depth
-        self._geometries: dict[float, Geometry] = {}
+        self._geometries: dict[int, Geometry] = {}
+        self._geometry_resolution = 1e-6 * num.cell_size
 
     @property
     def operator(self):
@@ -81,11 +83,16 @@ class DiscreteProblem:
         return self.cut if self.cut is not None else self.disc
 
     def geometry(self, penetration: float) -> "Geometry":
-        """The sphere's cover and sheared zone at a penetration (the last few are cached)."""
-        cached = self._geometries.get(penetration)
+        """The sphere's cover and sheared zone at a penetration (the last few are cached).
+
+        Penetrations are taken on a grid of 1e-6 core cells: the trial speeds of
+        one step move the sphere by less, and the geometry by a relative 1e-6.
+        """
+        key = round(penetration / self._geometry_resolution)
+        cached = self._geometries.get(key)
         if cached is None:
-            cached = self._geometry(penetration)
-            self._geometries[penetration] = cached
+            cached = self._geometry(key * self._geometry_resolution)
+            self._geometries[key] = cached
             while len(self._geometries) > 6:
                 self._geometries.pop(next(iter(self._geometries)))
         return cached

@@ -71,7 +71,8 @@ class ContactLaw:
     lithostatic_gradient:
         phi0 (rho_p - rho_f) g, Pa/m (0: no overburden in the effective stress).
     drag_coefficient:
-        C_d of the inertial drag (1/2) C_d rho_mixture pi a^2 U |U| (0: none).
+        C_d of the inertial drag (1/2) C_d rho_mixture pi a^2 U |U| (0: none) while the grains carry
+        their weight; it falls to ``liquid_drag_coefficient`` as the pore pressure takes it over.
     mixture_density:
         rho_mixture = phi0 rho_p + (1 - phi0) rho_f, kg/m^3.
     pore_pressure_force:
@@ -86,6 +87,7 @@ class ContactLaw:
     mixture_density: float = 0.0
     pore_pressure_force: bool = False
     fluid_density: float = 0.0
+    liquid_drag_coefficient: float | None = None
 
     def grain_contact_stress(self, penetration: float, contact_pressure: float) -> float:
         """A max(sigma_grav - P_c, 0), Pa: what the grains push back with.
@@ -97,13 +99,18 @@ class ContactLaw:
         return self.bearing_factor * max(lithostatic - contact_pressure, 0.0)
 
     def force(self, penetration: float, speed: float, contact_radius_value: float, contact_pressure: float,
-              pressure_force: float = 0.0, diameter: float = 0.0, effective_stress: float | None = None) -> float:
+              pressure_force: float = 0.0, diameter: float = 0.0, effective_stress: float | None = None,
+              contact_fraction: float = 1.0) -> float:
         """The resisting force for a state, N.
 
         ``pressure_force`` is F_P, ``diameter`` D (for V_sub); ``effective_stress``,
         when given, is the grains' effective stress averaged over the leading
         surface, max(sigma_geostatic(z) - P, 0) (the moving sphere), in place of
-        max(sigma_grav(delta) - P_c, 0) at the tip (the flat punch).
+        max(sigma_grav(delta) - P_c, 0) at the tip (the flat punch);
+        ``contact_fraction`` in [0, 1], the share of their geostatic stress the
+        grains still carry there (1 dry or dense, 0 liquefied), sets the inertial
+        drag between the granular and the liquid coefficient (Katsuragi & Durian,
+        PRE 87, 052208, 2013: the inertial drag grows with the internal friction).
         """
         area = math.pi * contact_radius_value ** 2
         if effective_stress is None:
@@ -115,5 +122,9 @@ class ContactLaw:
         if self.fluid_density > 0.0:
             force += self.fluid_density * STANDARD_GRAVITY * submerged_volume(penetration, diameter)
         if self.drag_coefficient > 0.0:
-            force += 0.5 * self.drag_coefficient * self.mixture_density * area * speed * abs(speed)
+            coefficient = self.drag_coefficient
+            if self.liquid_drag_coefficient is not None:
+                coefficient = self.liquid_drag_coefficient + (self.drag_coefficient - self.liquid_drag_coefficient) \
+                    * min(max(contact_fraction, 0.0), 1.0)
+            force += 0.5 * coefficient * self.mixture_density * area * speed * abs(speed)
         return force

@@ -42,6 +42,7 @@ PRESET_VALUES = {
         "dilatancy_constant": 2.5, "bearing_factor": 12.0, "friction_angle": None,
         "packing_evolution": False, "dilatancy_law": "critical_state",
         "gravity": False, "lithostatic_stress": False, "drag": False, "drag_coefficient": 0.5,
+        "liquid_drag_coefficient": None,
         "pore_pressure_force": False, "buoyancy": False, "geometry": "flat_punch",
         "source_follows_sphere": False, "shear_zone_extent": 1.0,
     },
@@ -49,7 +50,8 @@ PRESET_VALUES = {
         # alpha and C_d: porefluid calibrate (Fig. 3 collapse and the Uehara law); beta0 as above.
         "dilatancy_constant": 4.0, "bearing_factor": None, "friction_angle": GLASS_BEAD_FRICTION_ANGLE,
         "packing_evolution": True, "dilatancy_law": "viscous_number",
-        "gravity": True, "lithostatic_stress": True, "drag": True, "drag_coefficient": 2.0,
+        "gravity": True, "lithostatic_stress": True, "drag": True, "drag_coefficient": 3.86,
+        "liquid_drag_coefficient": 0.5,
         "pore_pressure_force": True, "buoyancy": True, "geometry": "moving_sphere",
         "source_follows_sphere": True, "shear_zone_extent": terzaghi_failure_depth(GLASS_BEAD_FRICTION_ANGLE),
     },

@@ -42,6 +42,7 @@ class ResolvedModel:
     lithostatic_stress: bool
     drag: bool
     drag_coefficient: float
+    liquid_drag_coefficient: float | None
     pore_pressure_force: bool
     buoyancy: bool
     geometry: str

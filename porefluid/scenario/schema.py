@@ -148,6 +148,12 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "drag": Key(bool, OPTIONAL, doc="inertial drag 0.5 C_d rho_mixture pi a^2 U^2 of the mixture"),
         "drag_coefficient": Key(float, OPTIONAL, "", 0.0, 10.0, doc="C_d of the drag term (default preset: from "
                                                                       "porefluid calibrate)"),
+        "liquid_drag_coefficient": Key(float, OPTIONAL, "", 0.0, 10.0,
+                                       doc="C_d once the pore pressure carries the grains' whole weight (liquefied "
+                                           "bed); the drag coefficient moves linearly between it and "
+                                           "drag_coefficient with the share of their geostatic stress the grains "
+                                           "still carry (default preset: 0.5, a sphere in a Newtonian fluid at "
+                                           "high Reynolds number; paper: none)"),
         "pore_pressure_force": Key(bool, OPTIONAL, doc="the pore pressure's own force on the sphere's wetted surface"),
         "buoyancy": Key(bool, OPTIONAL, doc="buoyancy rho_f g V_submerged of the interstitial fluid"),
         "geometry": Key(str, OPTIONAL, choices=("moving_sphere", "flat_punch"),

@@ -36,7 +36,7 @@ from ..scenario.schema import Scenario
 logger = logging.getLogger(__name__)
 
 #: The paper's dynamics: Newton's law with the pore-pressure force only.
-PAPER_DYNAMICS = {"gravity": False, "lithostatic_stress": False, "drag": False}
+PAPER_DYNAMICS = {"preset": "paper"}
 
 #: Collapse scenes: (label, impactor diameter m, speed m/s, permeability m^2, viscosity Pa s, dphi).
 COLLAPSE_SCENES = (

@@ -1,0 +1,45 @@
+"""``porefluid calibrate``: refit the default model's constants (:mod:`porefluid.studies.calibration`)."""
+
+from __future__ import annotations
+
+
+def add_command(subparsers, name: str) -> None:
+    p = subparsers.add_parser(name, help="refit the default model's constants: C_d from the Uehara law, alpha "
+                                         "from the paper's Fig. 3",
+                              description="Run the default model on dry impacts (against the Uehara law) and on "
+                                          "the paper's Fig. 3 conditions (against its fit), fit the inertial drag "
+                                          "coefficient and the dilatancy constant, and print them with their "
+                                          "residuals and sources.")
+    p.add_argument("--cells", type=int, default=32, help="cells per sphere diameter (default 32)")
+    p.add_argument("--rounds", type=int, default=3, help="fits of each constant (default 3)")
+    p.add_argument("-j", "--jobs", type=int, default=None, help="worker processes (default: all cores)")
+    p.add_argument("--quick", action="store_true", help="two dry and two dense conditions at 16 cells (a check)")
+    p.set_defaults(handler=_cmd_calibrate)
+
+
+def _print_fit(fit) -> None:
+    print(f"\n{fit.name} = {fit.value:.4g}   (rms log residual {fit.rms:.3f}; {fit.source})")
+    for value, rms in fit.trials:
+        print(f"  trial {value:.4g}: rms log residual {rms:.3f}")
+    keys = list(fit.residuals)
+    print("  " + "condition".ljust(36) + "".join(f"{k:>20}" for k in keys))
+    for k, label in enumerate(fit.labels):
+        row = "".join(f"{100 * (2.718281828 ** fit.residuals[q][k] - 1):+19.1f}%" for q in keys)
+        print("  " + label.ljust(36) + row)
+
+
+def _cmd_calibrate(args) -> int:
+    from ..studies import calibration
+
+    cells = 16 if args.quick else args.cells
+    dry = calibration.DRY_IMPACTS[:2] if args.quick else calibration.DRY_IMPACTS
+    dense = calibration.DENSE_IMPACTS[1:3] if args.quick else calibration.DENSE_IMPACTS
+    print(f"calibrating at {cells} cells per diameter: {len(dry)} dry impacts, {len(dense)} dense ones")
+    drag = calibration.fit_drag_coefficient(cells, dry, args.jobs, rounds=args.rounds)
+    _print_fit(drag)
+    alpha = calibration.fit_dilatancy_constant(cells, dense, args.jobs, drag_coefficient=drag.value,
+                                               rounds=args.rounds)
+    _print_fit(alpha)
+    print(f"\nshipped (porefluid.physics.presets): put drag_coefficient = {drag.value:.3g}, "
+          f"dilatancy_constant = {alpha.value:.3g}")
+    return 0

@@ -1,0 +1,261 @@
+"""Calibrate the default model's constants once, for glass beads (``porefluid calibrate``).
+
+Two fits, each of one constant, against data the model is not then tested on
+in any other way:
+
+* the inertial drag coefficient C_d, from the dry-impact law of Uehara et al.
+  (PRL 90, 194301, 2003; Ambroso et al., PRE 71, 051305, 2005):
+  d = (0.14/mu) (rho_b/rho_g)^(1/2) D^(2/3) H^(1/3), H = V^2/(2g) + d, with
+  mu = tan(beta0), the glass beads' repose angle, over a set of spheres
+  dropped on a dry bed (dphi = 0: no dilatancy, no pore pressure);
+* the dilatancy constant alpha, from the paper's dense data: its Fig. 3
+  conditions, the data being represented by the Methods' refined model with
+  the paper's fit (beta0 = 25 degrees, alpha = 2.5), on which the measured
+  trajectories collapse.
+
+beta0 itself is not fitted: it is the beads' friction angle (25 degrees,
+:data:`porefluid.physics.presets.GLASS_BEAD_FRICTION_ANGLE`), and so is the
+sheared zone's extent (Terzaghi's failure depth at beta0).  Each fit runs the
+full solver; the residuals are log ratios of simulated to reference values.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import os
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..physics.constants import STANDARD_GRAVITY
+from ..physics.presets import GLASS_BEAD_FRICTION_ANGLE, PRESET_VALUES
+from ..physics.reduced import solve_refined_model
+from ..scenario.loading import build_scenario
+from ..scenario.schema import Scenario
+
+logger = logging.getLogger(__name__)
+
+UEHARA_PREFACTOR = 0.14
+
+
+@dataclass(frozen=True)
+class DryImpact:
+    """A sphere dropped on a dry bed of glass beads (SI units)."""
+
+    label: str
+    diameter: float
+    density: float
+    speed: float
+
+
+@dataclass(frozen=True)
+class DenseImpact:
+    """One of the paper's Fig. 3 conditions: a glass sphere on a dense suspension (SI units)."""
+
+    label: str
+    diameter: float
+    speed: float
+    permeability: float
+    viscosity: float
+    fluid_density: float
+    critical_packing_fraction: float
+    packing_excess: float
+
+
+#: Spheres on dry glass beads within Uehara et al.'s ranges (D 1-5 cm, rho_b 0.7-8 g/cm^3, H to ~1 m).
+DRY_IMPACTS = (
+    DryImpact("steel 25.4 mm at 4.4 m/s", 0.0254, 7800.0, 4.4),
+    DryImpact("steel 25.4 mm at 1 m/s", 0.0254, 7800.0, 1.0),
+    DryImpact("glass 16.5 mm at 3 m/s", 0.0165, 2520.0, 3.0),
+    DryImpact("glass 12.7 mm at 2 m/s", 0.0127, 2520.0, 2.0),
+    DryImpact("wood 50.8 mm at 2 m/s", 0.0508, 700.0, 2.0),
+)
+
+#: The paper's Fig. 3: 170 um beads in water (D = 25.2 mm at 1, 2.5, 5.3 m/s; D = 16.5 mm at 3.5 m/s)
+#: and 500 um beads in the UCON mixture, over its range of dphi.
+DENSE_IMPACTS = (
+    DenseImpact("25.2 mm, 1 m/s, dphi 0.02", 0.0252, 1.0, 3.0e-11, 1.0e-3, 1000.0, 0.585, 0.020),
+    DenseImpact("25.2 mm, 2.5 m/s, dphi 0.005", 0.0252, 2.5, 3.0e-11, 1.0e-3, 1000.0, 0.585, 0.005),
+    DenseImpact("25.2 mm, 2.5 m/s, dphi 0.019", 0.0252, 2.5, 3.0e-11, 1.0e-3, 1000.0, 0.585, 0.019),
+    DenseImpact("25.2 mm, 5.3 m/s, dphi 0.01", 0.0252, 5.3, 3.0e-11, 1.0e-3, 1000.0, 0.585, 0.010),
+    DenseImpact("16.5 mm, 3.5 m/s, dphi 0.02", 0.0165, 3.5, 3.0e-11, 1.0e-3, 1000.0, 0.585, 0.020),
+    DenseImpact("500 um UCON, 2.5 m/s, dphi 0.016", 0.0252, 2.5, 1.8e-10, 10.5e-3, 1010.0, 0.594, 0.016),
+)
+
+#: The dry bed: glass beads as Uehara's (0.25-0.35 mm), poured at their critical packing, in air.
+DRY_BED = {"diameter": 300e-6, "density": 2500.0, "packing_fraction": 0.59, "critical_packing_fraction": 0.59}
+#: The paper's fit of its dense data (Methods): the refined model with these constants.
+PAPER_FIT = {"dilatancy_constant": 2.5, "friction_angle": 25.0}
+#: The sphere of the dense conditions: glass (Methods).
+DENSE_SPHERE_DENSITY = 2520.0
+
+
+def uehara_depth(diameter: float, impactor_density: float, speed: float, bulk_density: float,
+                 friction_coefficient: float) -> float:
+    """Final depth d of the Uehara law, solved for H = V^2/(2g) + d (fixed point), m."""
+    depth = 0.0
+    for _ in range(200):
+        drop = speed * speed / (2.0 * STANDARD_GRAVITY) + depth
+        new = (UEHARA_PREFACTOR / friction_coefficient) * math.sqrt(impactor_density / bulk_density) \
+            * diameter ** (2.0 / 3.0) * drop ** (1.0 / 3.0)
+        if abs(new - depth) < 1e-12:
+            break
+        depth = new
+    return depth
+
+
+def dry_scenario(impact: DryImpact, drag_coefficient: float, cells_per_diameter: int,
+                 dilatancy_constant: float | None = None) -> Scenario:
+    """The default model for a sphere dropped on dry glass beads in air at one atmosphere."""
+    return build_scenario({
+        "name": "dry_" + "".join(c if c.isalnum() else "_" for c in impact.label),
+        "impactor": {"diameter": impact.diameter, "density": impact.density, "speed": impact.speed},
+        "grains": dict(DRY_BED),
+        "fluid": {"viscosity": 1.8e-5, "density": 1.2, "heat_capacity_ratio": 1.4},
+        "model": {"drag_coefficient": drag_coefficient,
+                  **({"dilatancy_constant": dilatancy_constant} if dilatancy_constant else {})},
+        "domain": {"radius": max(0.09, 2.0 * impact.diameter), "depth": max(0.095, 4.0 * impact.diameter)},
+        "numerics": {"cell_size": impact.diameter / cells_per_diameter},
+        "output": {"snapshots": 0, "end_time": 0.5},
+    }, f"calibration: {impact.label}")
+
+
+def dense_scenario(impact: DenseImpact, dilatancy_constant: float, cells_per_diameter: int,
+                   drag_coefficient: float | None = None) -> Scenario:
+    """The default model for one of the paper's Fig. 3 conditions, run to 4 times the paper's t_end."""
+    end_time = 4.0 * dense_reference(impact)["stop_time"]
+    return build_scenario({
+        "name": "dense_" + "".join(c if c.isalnum() else "_" for c in impact.label),
+        "impactor": {"diameter": impact.diameter, "density": DENSE_SPHERE_DENSITY, "speed": impact.speed},
+        "grains": {"diameter": 170e-6, "density": 2500.0, "permeability": impact.permeability,
+                   "critical_packing_fraction": impact.critical_packing_fraction,
+                   "packing_fraction": impact.critical_packing_fraction + impact.packing_excess},
+        "fluid": {"viscosity": impact.viscosity, "density": impact.fluid_density, "compressibility": 4.5e-10},
+        "model": {"dilatancy_constant": dilatancy_constant,
+                  **({"drag_coefficient": drag_coefficient} if drag_coefficient else {})},
+        "numerics": {"cell_size": impact.diameter / cells_per_diameter},
+        "output": {"snapshots": 0, "end_time": end_time},
+    }, f"calibration: {impact.label}")
+
+
+def dense_reference(impact: DenseImpact) -> dict:
+    """The paper's fit (refined model, beta0 = 25 degrees, alpha = 2.5): delta_max, t_end, gamma_max."""
+    trajectory = solve_refined_model(impact.diameter, impact.speed, DENSE_SPHERE_DENSITY, impact.permeability,
+                                     impact.viscosity, PAPER_FIT["dilatancy_constant"],
+                                     math.radians(PAPER_FIT["friction_angle"]), impact.packing_excess)
+    return {"max_penetration": trajectory.max_penetration, "stop_time": trajectory.stop_time,
+            "max_deceleration": trajectory.max_deceleration}
+
+
+def _summary(scenario: Scenario) -> dict:
+    from ..numerics import run_scenario
+
+    result = run_scenario(scenario)
+    return dict(result.summary.as_dict())
+
+
+def run_all(scenarios, workers: int | None = None) -> list[dict]:
+    """Run scenes (in parallel, one per core by default); their summaries in order."""
+    scenarios = list(scenarios)
+    workers = min(workers or os.cpu_count() or 1, len(scenarios))
+    if workers <= 1:
+        return [_summary(s) for s in scenarios]
+    import multiprocessing
+
+    with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+        return list(pool.map(_summary, scenarios))
+
+
+@dataclass
+class Fit:
+    """One fitted constant, its residuals and where its data came from."""
+
+    name: str
+    value: float
+    labels: list
+    residuals: dict            # quantity -> log(simulated / reference), per condition
+    source: str
+    trials: list = field(default_factory=list)   # (value, rms log residual)
+
+    @property
+    def rms(self) -> float:
+        values = np.concatenate([np.asarray(v, dtype=float) for v in self.residuals.values()])
+        return float(np.sqrt(np.mean(values ** 2)))
+
+
+#: The log residual given to a quantity the simulation did not reach (a sphere that did not stop).
+MISSING_RESIDUAL = math.log(4.0)
+
+
+def _log_residuals(summaries, references, keys) -> dict:
+    def residual(simulated, reference):
+        ratio = simulated / reference
+        return math.log(ratio) if math.isfinite(ratio) and ratio > 0 else MISSING_RESIDUAL
+
+    return {key: [residual(s[key], r[key]) for s, r in zip(summaries, references)] for key in keys}
+
+
+def _fit_log_linear(trials: list[tuple[float, dict]], keys) -> float:
+    """The value minimising the squared log residuals, each residual linear in log(value) between trials."""
+    (x0, r0), (x1, r1) = trials[-2], trials[-1]
+    u0, u1 = math.log(x0), math.log(x1)
+    residual0 = np.concatenate([r0[k] for k in keys])
+    residual1 = np.concatenate([r1[k] for k in keys])
+    slope = (residual1 - residual0) / (u1 - u0)
+    # residual(u) = residual1 + slope (u - u1); least squares in u.
+    if not float(slope @ slope) > 0.0:
+        return x1
+    u = u1 - float(slope @ residual1) / float(slope @ slope)
+    # One decade at most from the last trial: the residuals are only locally linear in log(value).
+    return math.exp(min(max(u, u1 - math.log(10.0)), u1 + math.log(10.0)))
+
+
+def fit_drag_coefficient(cells_per_diameter: int = 48, impacts=DRY_IMPACTS, workers=None,
+                         start: float | None = None, rounds: int = 3) -> Fit:
+    """C_d minimising the log residuals of the final depths against the Uehara law."""
+    mu = math.tan(math.radians(GLASS_BEAD_FRICTION_ANGLE))
+    bulk = DRY_BED["packing_fraction"] * DRY_BED["density"]
+    references = [{"max_penetration": uehara_depth(i.diameter, i.density, i.speed, bulk, mu)} for i in impacts]
+    value = start or PRESET_VALUES["default"]["drag_coefficient"]
+    trials, keys = [], ("max_penetration",)
+    guesses = [value, 1.5 * value]
+    for _ in range(rounds):
+        x = guesses.pop(0) if guesses else _fit_log_linear(trials, keys)
+        summaries = run_all((dry_scenario(i, x, cells_per_diameter) for i in impacts), workers)
+        residuals = _log_residuals(summaries, references, keys)
+        trials.append((x, residuals))
+        logger.info("C_d = %.4g: rms log residual %.3g", x, math.sqrt(np.mean(np.square(residuals[keys[0]]))))
+    best = min(trials, key=lambda t: float(np.mean(np.square(t[1][keys[0]]))))
+    return Fit("drag_coefficient", best[0], [i.label for i in impacts], best[1],
+               "Uehara et al., PRL 90, 194301 (2003): d = (0.14/mu)(rho_b/rho_g)^(1/2) D^(2/3) H^(1/3), "
+               f"mu = tan {GLASS_BEAD_FRICTION_ANGLE:g} deg",
+               [(x, float(np.sqrt(np.mean(np.square(r[keys[0]]))))) for x, r in trials])
+
+
+def fit_dilatancy_constant(cells_per_diameter: int = 48, impacts=DENSE_IMPACTS, workers=None,
+                           drag_coefficient: float | None = None, start: float | None = None,
+                           rounds: int = 3) -> Fit:
+    """alpha minimising the log residuals of delta_max, t_end and gamma_max against the paper's fit."""
+    references = [dense_reference(i) for i in impacts]
+    keys = ("max_penetration", "stop_time", "max_deceleration")
+    value = start or PRESET_VALUES["default"]["dilatancy_constant"]
+    trials = []
+    guesses = [value, 1.3 * value]
+    for _ in range(rounds):
+        x = guesses.pop(0) if guesses else _fit_log_linear(trials, keys)
+        summaries = run_all((dense_scenario(i, x, cells_per_diameter, drag_coefficient) for i in impacts), workers)
+        residuals = _log_residuals(summaries, references, keys)
+        trials.append((x, residuals))
+        logger.info("alpha = %.4g: rms log residual %.3g", x,
+                    math.sqrt(np.mean(np.square(np.concatenate([residuals[k] for k in keys])))))
+
+    def rms(t):
+        return float(np.sqrt(np.mean(np.square(np.concatenate([t[1][k] for k in keys])))))
+
+    best = min(trials, key=rms)
+    return Fit("dilatancy_constant", best[0], [i.label for i in impacts], best[1],
+               "Jerome, Vandenberghe & Forterre (2016), Fig. 3 and Methods: the refined model with "
+               "beta0 = 25 deg, alpha = 2.5, on which the measured trajectories collapse",
+               [(x, rms((x, r))) for x, r in trials])
