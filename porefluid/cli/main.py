@@ -122,12 +122,17 @@ def _cmd_plot(args) -> int:
     return 0
 
 
+def _tabulated_shape_factor(shape: str, extent: float) -> float | None:
+    from ..numerics.shape_factor import EXTENDED_SHAPE_FACTORS, REFERENCE_SHAPE_FACTORS
+
+    if extent == 1.0:
+        return REFERENCE_SHAPE_FACTORS[shape]
+    return next((value for (known, radius), value in EXTENDED_SHAPE_FACTORS.items()
+                 if known == shape and abs(radius - extent) < 1e-3), None)
+
+
 def _cmd_shape_factor(args) -> int:
-    from ..numerics.shape_factor import (
-        REFERENCE_SHAPE_FACTORS,
-        richardson_extrapolation,
-        shape_factor,
-    )
+    from ..numerics.shape_factor import richardson_extrapolation, shape_factor
     from ..physics.kernels import SHAPES
 
     low, high = SHAPE_FACTOR_CELLS
@@ -135,9 +140,13 @@ def _cmd_shape_factor(args) -> int:
         if not low <= n <= high:
             raise UsageError(f"--cells {n}: cells per contact radius must be in [{low}, {high}]")
 
+    if not 0.5 <= args.extent <= 10.0:
+        raise UsageError(f"--extent {args.extent}: the kernel's radius in contact radii must be in [0.5, 10]")
     for shape in SHAPES:
-        values = [shape_factor(shape, n).value for n in args.cells]
-        print(f"{shape}: reference (continuum) N = {REFERENCE_SHAPE_FACTORS[shape]:.4f}")
+        values = [shape_factor(shape, n, extent=args.extent).value for n in args.cells]
+        reference = _tabulated_shape_factor(shape, args.extent)
+        print(f"{shape} (extent {args.extent:g} a): reference (continuum) N = "
+              + (f"{reference:.4f}" if reference is not None else "not tabulated"))
         for n, v in zip(args.cells, values):
             print(f"  {n:4d} cells per contact radius: N = {v:.6f}")
         if len(values) >= 3:
@@ -222,6 +231,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("shape-factor", help="normalisation N of the shear-rate kernels, from the discrete problem")
     p.add_argument("--cells", type=int, nargs="+", default=[16, 32, 64],
                    help=f"cells per contact radius, {SHAPE_FACTOR_CELLS[0]} to {SHAPE_FACTOR_CELLS[1]}")
+    p.add_argument("--extent", type=float, default=1.0,
+                   help="the kernel's radius in contact radii (the paper's 1; the default preset's 2.0802)")
     p.set_defaults(handler=_cmd_shape_factor)
 
     for name, target in EXTERNAL_COMMANDS.items():

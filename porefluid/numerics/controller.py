@@ -15,6 +15,7 @@ from ..scenario.feasibility import check_feasible
 from ..scenario.resolve import Scene, resolve
 from ..scenario.schema import Scenario
 from .coupled_step import (
+    ConvergenceError,
     History,
     SimulationError,
     SolverMemory,
@@ -36,6 +37,9 @@ from .trackers import (
 )
 
 logger = logging.getLogger(__name__)
+
+#: Times a step whose iteration does not converge is halved before the run gives up.
+MAX_STEP_HALVINGS = 6
 
 
 class Cancelled(SimulationError):
@@ -71,7 +75,13 @@ class SimulationResult:
 
 
 def stop_crossing(old_time: float, old_speed: float, speed: float, dt: float, stop_speed: float) -> float:
-    """The time, interpolated linearly in the step, at which the speed fell to ``stop_speed``."""
+    """The time, interpolated linearly in the step, at which the speed fell to ``stop_speed``.
+
+    A sphere already below it before the step (it crept on until the braking
+    rule held) stops at the step's end.
+    """
+    if old_speed <= stop_speed or old_speed <= speed:
+        return old_time + dt
     return old_time + (old_speed - stop_speed) / (old_speed - speed) * dt
 
 
@@ -134,7 +144,7 @@ class Simulation:
             tracker.start(state)
 
         stop_reason, stop_time = "end_time", math.nan
-        step, evaluations, most_evaluations, steps_used = 0, 0, 0, set()
+        step, evaluations, most_evaluations, steps_used, rejected_steps = 0, 0, 0, set(), 0
         while t < num.end_time * (1 - 1e-12):
             if step >= num.max_steps:
                 stop_reason = "max_steps"
@@ -143,13 +153,30 @@ class Simulation:
             if cancel is not None and cancel():
                 raise Cancelled(f"run of {scene.name} cancelled at t = {t:.4g} s")
             dt = self.ladder.next(t, dt_previous)
-            ratio = None if (dt_previous is None or num.time_order == 1) else dt / dt_previous
-            coefficients = bdf_coefficients(num.time_order, ratio)
-            result: StepResult = coupled_step(problem, penetration, speed, acceleration, previous, dt, coefficients,
-                                              history, memory)
+            for halving in range(MAX_STEP_HALVINGS + 1):
+                ratio = None if (dt_previous is None or num.time_order == 1) else dt / dt_previous
+                coefficients = bdf_coefficients(num.time_order, ratio)
+                try:
+                    result: StepResult = coupled_step(problem, penetration, speed, acceleration, previous, dt,
+                                                      coefficients, history, memory)
+                    break
+                except ConvergenceError as error:
+                    # The closure is steepest where the grains lose contact; a shorter step starts closer.
+                    if halving == MAX_STEP_HALVINGS:
+                        raise
+                    logger.info("%s: %s; retrying t = %.6g s with the step halved to %.3g s",
+                                scene.name, error, t, dt / 2)
+                    dt *= 0.5
+                    rejected_steps += 1
             check_finite(result, scene.name, t, dt)
             previous, old_time, old_speed = (penetration, speed), t, speed
             t, penetration, speed, acceleration = t + dt, result.penetration, result.speed, result.acceleration
+            at_bottom = penetration >= problem.bottom_depth
+            if at_bottom:
+                # The container's bottom: the sphere's tip cannot go below it, and it stops there (the
+                # step is cut at the crossing, interpolated linearly; the pressure is the step's).
+                t = old_time + (problem.bottom_depth - previous[0]) / (penetration - previous[0]) * dt
+                penetration, speed = problem.bottom_depth, 0.0
             solution = result.solution
             history = history.advanced(solution.pressure, solution.log_packing)
             dt_previous = dt
@@ -164,10 +191,8 @@ class Simulation:
                               cavitating_cells=solution.cavitating_cells, pressure_force=solution.pressure_force)
             for tracker in observers:
                 tracker.handle(state)
-            if penetration >= problem.bottom_depth:
-                # The container's bottom: the sphere stops there (its tip cannot go below it).
-                stop_reason = "bottom"
-                stop_time = old_time + (problem.bottom_depth - previous[0]) / (penetration - previous[0]) * dt
+            if at_bottom:
+                stop_reason, stop_time = "bottom", t
                 break
             # Stopped: slow, and braking hard enough to come to rest within half the time it has run
             # (a sphere that sinks steadily below the stop speed is not stopped).
@@ -180,6 +205,7 @@ class Simulation:
             tracker.finish(state)
         diagnostics = {"stop_reason": stop_reason, "n_steps": step, "wall_time": time.perf_counter() - wall_start,
                        "closure_refreshes": memory.refreshes, "stiff_steps": memory.stiff_steps,
+                       "rejected_steps": rejected_steps,
                        "coupling_evaluations": evaluations, "max_coupling_evaluations": most_evaluations,
                        "min_time_step_used": float(min(steps_used)) if steps_used else math.nan,
                        "n_distinct_time_steps": len(steps_used)}

@@ -52,6 +52,10 @@ class SimulationError(RuntimeError):
     """A run that cannot go on: non-finite values, no convergence, a physical bound crossed."""
 
 
+class ConvergenceError(SimulationError):
+    """One step's pressure-sphere-packing iteration did not converge (the controller retries a shorter step)."""
+
+
 class PhysicalBoundsError(SimulationError):
     """The absolute pressure fell below the vapour pressure (liquid) or zero (gas)."""
 
@@ -495,7 +499,7 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
                 refreshes += 1
                 response = None
             previous_correction = correction
-        raise SimulationError(f"{scene.name}: the pressure-sphere-packing iteration did not converge in "
+        raise ConvergenceError(f"{scene.name}: the pressure-sphere-packing iteration did not converge in "
                               f"{num.max_closure_iterations} iterations (numerics.max_closure_iterations; "
                               f"last relative correction {correction:.2g})")
 

@@ -64,9 +64,11 @@ def shape_factor(shape: str = "gaussian", cells_per_radius: int = 64, domain_ext
 #: :func:`shape_factor` at 32, 64 and 128 cells per radius.  Reproduce with
 #: ``porefluid shape-factor --cells 32 64 128``; ``tests/test_source.py`` checks it.
 REFERENCE_SHAPE_FACTORS = {"gaussian": 7.0010, "hemisphere": 5.7343}
-#: The same for kernels of other extents (shape, extent in contact radii), the
-#: default preset's first (``porefluid shape-factor --extent 2.0767 --cells 32 64 128``).
-EXTENDED_SHAPE_FACTORS: dict[tuple[str, float], float] = {}
+#: The same for kernels of other extents (shape, extent in contact radii): the
+#: default preset's, Terzaghi's failure depth at 25 degrees (2.0802 a), from 64,
+#: 128 and 256 cells per radius (N = 2.3191, 2.3329, 2.3396; observed order
+#: 1.04).  Reproduce with ``porefluid shape-factor --extent 2.0802 --cells 64 128 256``.
+EXTENDED_SHAPE_FACTORS: dict[tuple[str, float], float] = {("hemisphere", 2.080221454563924): 2.3460}
 
 
 @functools.lru_cache(maxsize=None)

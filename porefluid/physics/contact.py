@@ -50,8 +50,16 @@ def bearing_capacity_factor(friction_angle: float) -> float:
 
 def dilatant_friction_angle(critical_friction_angle: float, dilatancy_constant: float,
                             packing_excess: float) -> float:
-    """Internal friction angle with dilatancy: tan(beta) = tan(beta0) + alpha dphi (rad)."""
-    return math.atan(math.tan(critical_friction_angle) + dilatancy_constant * packing_excess)
+    """Peak friction angle with dilatancy: tan(beta) = tan(beta0) + alpha max(dphi, 0) (rad).
+
+    A dense bed (dphi > 0) must dilate to shear and resists above its
+    critical-state friction (the Methods' refined model); a loose one has no
+    peak: it compacts to the critical state within a strain of about 1/alpha,
+    far less than a penetration's, so its strength is beta0 (Bolton,
+    Geotechnique 36, 65, 1986: the dilatancy index is taken as 0 below the
+    critical state).
+    """
+    return math.atan(math.tan(critical_friction_angle) + dilatancy_constant * max(packing_excess, 0.0))
 
 
 def submerged_volume(penetration: float, diameter: float) -> float:

@@ -48,7 +48,7 @@ PRESET_VALUES = {
     },
     "default": {
         # alpha and C_d: porefluid calibrate (Fig. 3 collapse and the Uehara law); beta0 as above.
-        "dilatancy_constant": 4.0, "bearing_factor": None, "friction_angle": GLASS_BEAD_FRICTION_ANGLE,
+        "dilatancy_constant": 7.4, "bearing_factor": None, "friction_angle": GLASS_BEAD_FRICTION_ANGLE,
         "packing_evolution": True, "dilatancy_law": "viscous_number",
         "gravity": True, "lithostatic_stress": True, "drag": True, "drag_coefficient": 3.86,
         "liquid_drag_coefficient": 0.5,

@@ -149,9 +149,7 @@ def medium_of(scenario: Scenario, model: ResolvedModel | None = None) -> Medium:
     if m.friction_angle is not None:
         beta0 = math.radians(m.friction_angle)
         a0 = bearing_capacity_factor(beta0)
-        beta = dilatant_friction_angle(beta0, m.dilatancy_constant, dphi)
-        # A loose bed can make tan(beta) negative for huge |alpha dphi|: no bearing then.
-        a = bearing_capacity_factor(beta) if beta > 0 else 0.0
+        a = bearing_capacity_factor(dilatant_friction_angle(beta0, m.dilatancy_constant, dphi))
     else:
         a = a0 = m.bearing_factor
     return Medium(permeability=kappa, viscosity=f.viscosity, compressibility=chi,

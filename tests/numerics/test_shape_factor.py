@@ -82,3 +82,22 @@ def test_shipped_hemisphere_factor_agrees_with_the_finite_element_solve(shape_fa
     assert extrapolation_error < 2.5e-3, extrapolation_error
     distance = abs(REFERENCE_SHAPE_FACTORS["hemisphere"] - 0.5 * (low + high))
     assert distance <= 0.5 * (high - low) + extrapolation_error, (distance, extrapolation_error)
+
+
+def test_extended_kernel_factor_is_the_limit_of_the_computed_ones():
+    """The default preset's kernel (radius 2.0802 a): 32 and 64 cells per radius approach the stored N.
+
+    Measured 32, 64: 2.2830, 2.3191 (first order, from below); their first-order
+    extrapolation 2.3552 overshoots the 64/128/256 limit 2.3460 by 0.4 % (the
+    order is 1.04 at these resolutions).  N falls about as extent^-1.2 (5.73 at
+    1 a), so 0.6 % catches a value stored for an extent 0.5 % off.
+    """
+    from porefluid.numerics.shape_factor import EXTENDED_SHAPE_FACTORS, reference_shape_factor
+    from porefluid.physics.presets import GLASS_BEAD_FRICTION_ANGLE, terzaghi_failure_depth
+
+    extent = terzaghi_failure_depth(GLASS_BEAD_FRICTION_ANGLE)
+    stored = reference_shape_factor("hemisphere", extent)
+    assert stored == EXTENDED_SHAPE_FACTORS[("hemisphere", extent)]
+    coarse, fine = (shape_factor("hemisphere", n, extent=extent).value for n in (32, 64))
+    assert coarse < fine < stored
+    assert abs(2.0 * fine - coarse - stored) / stored < 6e-3

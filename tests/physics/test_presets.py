@@ -7,15 +7,16 @@ import pytest
 
 from porefluid.physics.contact import ContactLaw, bearing_capacity_factor
 from porefluid.physics.presets import GLASS_BEAD_FRICTION_ANGLE, PRESET_VALUES, terzaghi_failure_depth
-from porefluid.scenario.loading import build_scenario
+from porefluid.scenario.loading import parse_scenario
 from porefluid.scenario.resolve import ResolvedModel, resolve_model
 from porefluid.scenario.schema import MINIMAL_SCENARIO
 
 
 def _model(**model_keys) -> ResolvedModel:
-    data = {section: dict(values) for section, values in MINIMAL_SCENARIO.items()}
-    data.setdefault("model", {}).update(model_keys)
-    return resolve_model(build_scenario(data, "test"))
+    overrides = [f"model.{key}={value!r}".replace("'", '"') if isinstance(value, str)
+                 else f"model.{key}={str(value).lower() if isinstance(value, bool) else value}"
+                 for key, value in model_keys.items()]
+    return resolve_model(parse_scenario(MINIMAL_SCENARIO, "test", overrides))
 
 
 def test_terzaghi_failure_depth():
