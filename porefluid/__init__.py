@@ -21,6 +21,7 @@ _API = {
     "SimulationError": "numerics", "PhysicalBoundsError": "numerics", "Cancelled": "numerics",
     "write_result": "results", "read_result": "results", "is_complete_result": "results",
     "StoredResult": "results", "verify_result": "results", "ResultFileError": "results",
+    "open_result": "results.xarray_view", "write_xdmf": "results.xdmf",
     "load_sweep": "studies.sweep", "run_sweep": "studies.sweep", "Sweep": "studies.sweep",
 }
 

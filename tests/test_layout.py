@@ -74,12 +74,14 @@ def test_only_the_command_line_prints(path):
 
 
 #: Modules whose tests live beside the code they drive, with a string that shows the test file uses them:
-#: the command-line verbs of a study are tested with the study, the operator by the analytic verification.
+#: the command-line verbs of a study are tested with the study, the operator by the analytic verification,
+#: the xarray view with the netCDF layout it reads.
 COVERED_ELSEWHERE = {
     "cli/compare.py": {"studies/test_compare.py": 'main(["compare"'},
     "cli/crossover.py": {"studies/test_crossover.py": 'main(["crossover"'},
     "cli/phase_diagram.py": {"studies/test_phase_diagram.py": '"phase-diagram"'},
     "cli/sweep.py": {"studies/test_sweep.py": 'main(["sweep"'},
+    "results/xarray_view.py": {"results/test_netcdf.py": "open_result("},
     "numerics/operator.py": {"numerics/test_verification_diffusion.py": "DarcyOperator(",
                              "numerics/test_verification_poisson.py": "DarcyOperator(",
                              "numerics/test_verification_limits.py": "DarcyOperator("},

@@ -1,4 +1,4 @@
-"""The ``porefluid`` command: the core verbs (run, info, plot, shape-factor, keys) and :func:`main`.
+"""The ``porefluid`` command: the core verbs (run, info, plot, export, shape-factor, keys) and :func:`main`.
 
 The other verbs live beside this module in :mod:`porefluid.cli`
 (:data:`EXTERNAL_COMMANDS`).  The command line is the only code that prints
@@ -23,9 +23,11 @@ import traceback
 from pathlib import Path
 
 from .. import __version__
+from ..extras import MissingExtraError
 from ..scenario.loading import load_scenario
 from ..scenario.schema import ScenarioError
-from .common import ProgressBar, UsageError, numbers_table, print_rows, summary_rows
+from .common import UsageError, add_quiet_argument, numbers_table, print_rows, summary_rows
+from .progress import SceneBar
 
 logger = logging.getLogger("porefluid")
 
@@ -66,7 +68,7 @@ def default_output_path(scenario, output: str | None) -> Path:
 
 
 def _check_new_file(path: Path, overwrite: bool) -> None:
-    """A file the run will add beside its result (the --plot figure) is not replaced unless asked."""
+    """A file the run adds beside its result (the ParaView sidecar, the --plot figure): not replaced unasked."""
     from ..results.files import OutputPathError
 
     if path.is_dir():
@@ -77,6 +79,7 @@ def _check_new_file(path: Path, overwrite: bool) -> None:
 
 def _cmd_run(args) -> int:
     from ..results.files import prepare_result_path, write_result
+    from ..results.xdmf import xdmf_path_of
     from ..scenario.feasibility import check_feasible
     from ..scenario.resolve import resolve
 
@@ -84,15 +87,26 @@ def _cmd_run(args) -> int:
     scene = resolve(scenario)
     check_feasible(scene)  # refused here (exit 2) before any folder is made
     # The output path is checked, its folder created and tested for writing,
-    # before any time is spent on the simulation.
+    # before any time is spent on the simulation; so are the files written beside it.
     path = prepare_result_path(default_output_path(scenario, args.output), overwrite=args.overwrite)
+    if scenario.output.snapshots > 0:
+        _check_new_file(xdmf_path_of(path), args.overwrite)
     if args.plot:
         _check_new_file(path.with_suffix(".png"), args.overwrite)
     from ..numerics import run_scenario
+    from ..results.xdmf import write_xdmf
 
-    result = run_scenario(scene, progress=ProgressBar(scenario.name))
+    bar = SceneBar(scenario.name, args.quiet)
+    try:
+        result = run_scenario(scene, progress=bar)
+    finally:
+        bar.close()
     write_result(path, result)
     print(f"{scenario.name}: wrote {path}")
+    if len(result.snapshot_times):
+        # After write_result has sealed the result: the sidecar only points into it (a few kB of
+        # XML that ParaView opens as it is), so the result's digest does not depend on it.
+        print(f"  for ParaView: {write_xdmf(path)}")
     print_rows(summary_rows(result))
     if args.plot:
         from ..results.figures import plot_result
@@ -129,6 +143,26 @@ def _tabulated_shape_factor(shape: str, extent: float) -> float | None:
         return REFERENCE_SHAPE_FACTORS[shape]
     return next((value for (known, radius), value in EXTENDED_SHAPE_FACTORS.items()
                  if known == shape and abs(radius - extent) < 1e-3), None)
+
+
+def _cmd_export(args) -> int:
+    from ..results.files import verify_result
+    from ..results.xdmf import write_xdmf
+
+    if args.output and len(args.results) > 1:
+        raise UsageError("-o names one sidecar: give one result with it")
+    if args.output and Path(args.output).suffix not in (".xmf", ".xdmf"):
+        raise UsageError(f"-o {args.output}: the sidecar must end in .xmf or .xdmf")
+    for item in args.results:
+        path = Path(item)
+        # What a reader accepts (read_result's rule): a verified result, or a version 1 file.
+        verify_result(path, allow_unsealed_version_1=True)
+        try:
+            written = write_xdmf(path, args.output)
+        except ValueError as exc:
+            raise UsageError(str(exc)) from None
+        print(f"wrote {written}")
+    return 0
 
 
 def _cmd_shape_factor(args) -> int:
@@ -198,6 +232,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("-v", "--verbose", action="count", default=0, help="log more (-vv for debug)")
     parser.add_argument("--debug", action="store_true",
                         help=f"on an error, print its traceback (also: environment variable {DEBUG_VARIABLE}=1)")
+    parser.add_argument("-q", "--quiet", action="store_true", help="no progress bars and no line per scene")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     def scenario_args(p):
@@ -211,6 +246,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--overwrite", action="store_true",
                    help="replace an existing result file (without it, an existing file is never replaced)")
     p.add_argument("--plot", action="store_true", help="also write a PNG figure beside the result")
+    add_quiet_argument(p)
     p.set_defaults(handler=_cmd_run)
 
     p = sub.add_parser("info", help="dimensionless numbers and the predicted regime, without solving")
@@ -222,6 +258,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", help="PNG file")
     p.add_argument("--trajectories-only", action="store_true")
     p.set_defaults(handler=_cmd_plot)
+
+    p = sub.add_parser("export", help="XDMF sidecars, so that ParaView opens results on the real (r, z) grid",
+                       description="Write RESULT.xmf beside each RESULT.h5: an XDMF description of the "
+                                   "pressure (and packing) snapshots on the graded (r, z) grid, read by "
+                                   "ParaView's Xdmf reader. porefluid run writes it already.")
+    p.add_argument("results", nargs="+", help="result .h5 files (format version 1 or 2)")
+    p.add_argument("-o", "--output", help="the .xmf file (one result only; default beside it)")
+    p.set_defaults(handler=_cmd_export)
 
     p = sub.add_parser("keys", help="every scenario key with its unit, default, allowed range and meaning")
     p.add_argument("--readme", metavar="FILE", default=None,
@@ -284,7 +328,7 @@ def main(argv=None) -> int:
         code = int(args.handler(args) or 0)
         sys.stdout.flush()  # here, not at exit, so that a closed pipe is handled below
         return code
-    except (ScenarioError, UsageError, ResultFileError) as exc:
+    except (ScenarioError, UsageError, ResultFileError, MissingExtraError) as exc:
         return _fail(f"error: {exc}", 2, debug)
     except OutputPathError as exc:
         return _fail(f"error: {exc}" + (" (pass --overwrite to replace it)" if exc.exists else ""), 2, debug)

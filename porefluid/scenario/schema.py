@@ -8,6 +8,7 @@ key table of the README (:func:`key_table`, ``porefluid keys``).
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import json
 import math
 import re
@@ -17,7 +18,7 @@ from typing import Any, Callable
 __all__ = ["ScenarioError", "one_line", "Scenario", "SCHEMA", "Key", "REQUIRED", "MINIMAL_SCENARIO",
            "DENSEST_PACKING_FRACTION", "SECTIONS", "Impactor", "Grains", "Fluid", "Model", "Domain", "Numerics",
            "Output", "key_table", "cell_size_of", "core_size_of", "DEFAULT_CELLS_PER_DIAMETER",
-           "DEFAULT_CORE_DIAMETERS", "MAX_NAME_LENGTH", "as_identifier"]
+           "DEFAULT_CORE_DIAMETERS", "MAX_NAME_LENGTH", "as_identifier", "scenario_digest"]
 
 #: Highest packing fraction of equal spheres (face-centred cubic, pi / sqrt(18)):
 #: the hard bound on phi0.  Random close packing (~0.64) is not one: real beds
@@ -361,6 +362,23 @@ class Scenario:
                 continue
             data[section].update(values)
         return build_scenario(data, self.source_path, self.source_text)
+
+
+#: Length of the hexadecimal digest of :func:`scenario_digest` (in result file names).
+DIGEST_LENGTH = 10
+
+
+def scenario_digest(scenario: Scenario) -> str:
+    """Stable digest of everything that determines a scene's result (name and description excluded).
+
+    What names a sweep's result files and a report's kept runs, so that any change of a value
+    that changes the result changes the file.
+    """
+    data = scenario.to_dict()
+    data.pop("name", None)
+    data.pop("description", None)
+    text = json.dumps(data, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha1(text.encode("utf-8")).hexdigest()[:DIGEST_LENGTH]
 
 
 # --------------------------------------------------------------------------- documentation

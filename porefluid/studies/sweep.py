@@ -22,6 +22,17 @@ Crashes and concurrency (issue 10):
   had not started go to a new pool, the ones it was running are run again
   each alone (:func:`_run_with_restarts`), and one whose worker dies again is
   failed with that reason; the other scenes are not lost.
+
+Where the scenes run is one seam: :func:`run_sweep` runs them in this
+process (one worker), on a local process pool, or on whatever ``executor``
+it is given (:class:`porefluid.studies.executors.DaskExecutor` runs them on a
+Dask distributed cluster with the same skip, resume and Ctrl-C semantics).
+Whatever the executor, the folder is prepared and locked and the results that
+do not verify are run again; a dead worker is the local pool's business
+(:func:`_run_with_restarts`) or the cluster's (its scheduler retries the
+task).  Progress reaches the caller through callbacks only: ``report`` after
+each scene, ``progress(scene, fraction)`` while one runs (fraction of its
+simulated time; 0 when it starts, again if it is retried).
 """
 
 from __future__ import annotations
@@ -29,13 +40,13 @@ from __future__ import annotations
 import ctypes
 import dataclasses
 import glob
-import hashlib
 import itertools
 import json
 import logging
 import math
 import multiprocessing
 import os
+import queue as queue_module
 import re
 import signal
 import socket
@@ -48,11 +59,11 @@ from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Iterable, Sequence
+from typing import Callable, Iterable, Protocol, Sequence
 
 from ..numerics.summary import Summary
 from ..scenario.loading import load_scenario, parse_override, read_text_file
-from ..scenario.schema import SCHEMA, Scenario, ScenarioError, as_identifier
+from ..scenario.schema import SCHEMA, Scenario, ScenarioError, as_identifier, scenario_digest
 
 try:
     import fcntl
@@ -60,17 +71,15 @@ except ImportError:  # not POSIX: sweeps run unlocked
     fcntl = None
 
 __all__ = [
-    "SweepScene", "Sweep", "SceneOutcome", "load_sweep", "sweep_of_scenarios", "is_sweep_file",
-    "run_sweep", "scene_table", "write_summary", "SUMMARY_COLUMNS", "sweep_lock", "SweepLockedError",
-    "result_state",
+    "SweepScene", "Sweep", "SceneOutcome", "load_sweep", "sweep_of_scenarios", "sweep_of_scenes", "is_sweep_file",
+    "run_sweep", "run_one_scene", "SceneExecutor", "scene_table", "write_summary", "SUMMARY_COLUMNS", "sweep_lock",
+    "SweepLockedError", "result_state",
 ]
 
 logger = logging.getLogger(__name__)
 
 #: Keys a sweep file may hold at its top level.
 _TOP_KEYS = ("name", "description", "base", "scenarios", "output", "set", "vary", "scene")
-#: Length of the hexadecimal scenario digest in result file names.
-_HASH_LENGTH = 10
 #: Longest slug kept in a file name (characters).
 _SLUG_LENGTH = 80
 #: Most scenes a sweep file may make (per base scenario): a typo in [vary] should not hang the machine.
@@ -149,15 +158,6 @@ class SweepLockedError(RuntimeError):
 
 
 # --------------------------------------------------------------------------- naming
-def scenario_digest(scenario: Scenario) -> str:
-    """Stable digest of everything that determines a scene's result."""
-    data = scenario.to_dict()
-    data.pop("name", None)
-    data.pop("description", None)
-    text = json.dumps(data, sort_keys=True, separators=(",", ":"))
-    return hashlib.sha1(text.encode("utf-8")).hexdigest()[:_HASH_LENGTH]
-
-
 def _format_value(value) -> str:
     if isinstance(value, bool):
         return "true" if value else "false"
@@ -368,6 +368,22 @@ def sweep_of_scenarios(paths: Sequence[str | Path], output_dir: str | Path, name
     return Sweep(name=name, output_dir=output, scenes=tuple(scenes))
 
 
+def sweep_of_scenes(scenes: Sequence[tuple[Scenario, str]], output_dir: str | Path, name: str = "scenes") -> Sweep:
+    """A sweep of scenarios built in code, each with its label (studies that derive their scenes).
+
+    The result files are named and skipped as every sweep's: ``<slug of the
+    label>-<digest>.h5``, so a study run again reuses its complete results.
+    """
+    output = Path(output_dir)
+    built = []
+    for scenario, label in scenes:
+        stem = f"{_slug(label, ())}-{scenario_digest(scenario)}"
+        built.append(SweepScene(name=stem, label=label, scenario=scenario, overrides=(), varied=(),
+                                result_path=output / f"{stem}.h5"))
+    _check_unique(built, "<scenes>")
+    return Sweep(name=name, output_dir=output, scenes=tuple(built))
+
+
 def _check_unique(scenes: Sequence[SweepScene], source: str) -> None:
     seen: dict[str, SweepScene] = {}
     for scene in scenes:
@@ -378,15 +394,43 @@ def _check_unique(scenes: Sequence[SweepScene], source: str) -> None:
 
 
 # --------------------------------------------------------------------------- running
+#: ``progress(scene, fraction)``: a scene's fraction of simulated time, while it runs.
+ProgressCallback = Callable[[SweepScene, float], None]
+#: ``report(outcome, n_finished, n_total)``: after each scene (skipped ones first).
+ReportCallback = Callable[[SceneOutcome, int, int], None]
+
+
+class SceneExecutor(Protocol):
+    """Where a sweep's scenes run (the seam of :func:`run_sweep`).
+
+    ``run`` runs every scene (each through :func:`run_one_scene`, which writes
+    its result atomically), calls ``record(outcome)`` once per scene as it
+    finishes and ``progress(scene, fraction)`` while it runs; on Ctrl-C it
+    stops the running scenes without writing, records them ``cancelled`` and
+    re-raises ``KeyboardInterrupt``.
+    """
+
+    def run(self, scenes: Sequence[SweepScene], record: Callable[[SceneOutcome], None],
+            progress: ProgressCallback | None) -> None: ...
+
+
 _cancel_event = None
 _started_queue = None
+_progress_queue = None
 
 
-def _worker_init(event, parent_pid: int | None = None, log_level: int = logging.WARNING, started=None) -> None:
-    """Pool initializer: the workers leave Ctrl-C to the parent, which sets ``event``, and die with it."""
-    global _cancel_event, _started_queue
+def _worker_init(event, parent_pid: int | None = None, log_level: int = logging.WARNING, started=None,
+                 progress_queue=None) -> None:
+    """Pool initializer: the workers leave Ctrl-C to the parent, which sets ``event``, and die with it.
+
+    ``started`` (a SimpleQueue: a put is in the pipe before the worker goes on, so it survives a
+    SIGKILL right after) learns which scenes a worker starts; ``progress_queue`` carries the
+    running scenes' progress (a lost message is a missed bar update, nothing more).
+    """
+    global _cancel_event, _started_queue, _progress_queue
     _cancel_event = event
     _started_queue = started
+    _progress_queue = progress_queue
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")  # as the command line's
     logging.getLogger("porefluid").setLevel(log_level)  # the parent's (porefluid --debug reaches the workers)
@@ -427,16 +471,22 @@ def _cancelled() -> bool:
     return _cancel_event is not None and _cancel_event.is_set()
 
 
-def _run_one(scene: SweepScene) -> tuple[str, str, float]:
-    """Run one scene and write its result; returns (status, error, wall time). Runs in a worker."""
+def run_one_scene(scene: SweepScene, cancel: Callable[[], bool] | None = None,
+                  progress: Callable[[float], None] | None = None) -> tuple[str, str, float]:
+    """Run one scene and write its result; returns (status, error, wall time).
+
+    What every executor runs, in whatever process: ``cancel()`` is checked
+    between steps (True: status "cancelled", nothing written), ``progress``
+    gets the fraction of simulated time.
+    """
     from ..numerics import Cancelled, SimulationError, run_scenario
     from ..results.files import write_result
 
     start = time.perf_counter()
-    if _started_queue is not None:
-        _started_queue.put(scene.name)  # the parent learns which scenes a dying worker was running
     try:
-        result = run_scenario(scene.scenario, cancel=_cancelled)
+        if cancel is not None and cancel():
+            raise Cancelled(f"{scene.label}: not started, the sweep was interrupted")
+        result = run_scenario(scene.scenario, cancel=cancel, progress=progress)
         write_result(scene.result_path, result)
     except Cancelled:
         return "cancelled", "interrupted before the end of the run", time.perf_counter() - start
@@ -452,10 +502,20 @@ def _run_one(scene: SweepScene) -> tuple[str, str, float]:
     return "done", "", time.perf_counter() - start
 
 
+def _run_one(scene: SweepScene) -> tuple[str, str, float]:
+    """:func:`run_one_scene` in a pool worker: the parent's cancel event and progress queue."""
+    if _started_queue is not None:
+        _started_queue.put(scene.name)  # the parent learns which scenes a dying worker was running
+
+    def post(fraction: float, name=scene.name) -> None:
+        _progress_queue.put((name, fraction))
+    return run_one_scene(scene, cancel=_cancelled, progress=post if _progress_queue is not None else None)
+
+
 def run_sweep(sweep: Sweep, max_workers: int | None = None, force: bool = False,
-              report: Callable[[SceneOutcome, int, int], None] | None = None,
-              wait: bool = False) -> list[SceneOutcome]:
-    """Run the scenes whose result is missing, incomplete or corrupt, in a process pool.
+              report: ReportCallback | None = None, progress: ProgressCallback | None = None,
+              executor: SceneExecutor | None = None, wait: bool = False) -> list[SceneOutcome]:
+    """Run the scenes whose result is missing, incomplete or corrupt (here, on a process pool or an executor).
 
     Parameters
     ----------
@@ -467,13 +527,22 @@ def run_sweep(sweep: Sweep, max_workers: int | None = None, force: bool = False,
         Run every scene even when its result exists (the old file is replaced atomically).
     report:
         Optional ``callback(outcome, n_finished, n_total)`` after each scene.
+    progress:
+        Optional ``callback(scene, fraction)`` while a scene runs (fraction of
+        its simulated time, 0 to 1), called in this process.
+    executor:
+        Where to run the scenes instead of the local pool (a
+        :class:`SceneExecutor`, e.g. :class:`porefluid.studies.executors.DaskExecutor`);
+        ``max_workers`` is then the executor's business.  The folder's lock and
+        the rerun of results that do not verify are the same for every executor.
     wait:
         When another sweep holds the folder's lock, wait for it (default: raise
         :class:`SweepLockedError` at once).
 
     A scene whose file exists and verifies (:func:`result_state`, through
-    :func:`porefluid.results.files.verify_result`) is skipped.  Ctrl-C sets a shared event that the workers' runs check between steps: they stop
-    without writing, and the results already written stay.
+    :func:`porefluid.results.files.verify_result`) is skipped.  Ctrl-C sets a shared event that
+    the running scenes check between steps: they stop without writing, and the results already
+    written stay.
 
     Returns
     -------
@@ -521,16 +590,22 @@ def run_sweep(sweep: Sweep, max_workers: int | None = None, force: bool = False,
         workers = max_workers or os.cpu_count() or 1
         workers = max(1, min(workers, len(pending))) if pending else 1
         try:
-            if pending and workers == 1:
+            if pending and executor is not None:
+                executor.run(pending, record, progress)
+            elif pending and workers == 1:
                 for scene in pending:
-                    status, error, wall = _run_one(scene)
+                    status, error, wall = run_one_scene(scene, _cancelled, _local_progress(scene, progress))
                     record(SceneOutcome(scene, status, error, wall))
             elif pending:
-                _run_with_restarts(pending, workers, record)
+                _run_with_restarts(pending, workers, record, progress)
         finally:
             ordered = [outcomes[s.name] for s in scenes if s.name in outcomes]
             write_summary(sweep, ordered)
     return ordered
+
+
+def _local_progress(scene: SweepScene, progress: ProgressCallback | None):
+    return None if progress is None else (lambda fraction: progress(scene, fraction))
 
 
 def result_state(path: str | Path) -> str:
@@ -604,7 +679,7 @@ def _lock_holder(handle) -> str:
     return text or "process unknown"
 
 
-def _run_with_restarts(pending: Sequence[SweepScene], workers: int, record) -> None:
+def _run_with_restarts(pending: Sequence[SweepScene], workers: int, record, progress=None) -> None:
     """Run scenes in a pool; when a worker dies, run the unfinished ones again, the dead worker's alone.
 
     A worker that dies (SIGKILL, the kernel's out-of-memory killer) breaks its
@@ -619,7 +694,7 @@ def _run_with_restarts(pending: Sequence[SweepScene], workers: int, record) -> N
 
     queue, deaths_before_any_start = list(pending), 0
     while queue:
-        broken, started = _run_in_pool(queue, workers, record)
+        broken, started = _run_in_pool(queue, workers, record, progress)
         if not broken:
             return
         suspects = [scene for scene in broken if scene.name in started]
@@ -637,24 +712,40 @@ def _run_with_restarts(pending: Sequence[SweepScene], workers: int, record) -> N
                        ", ".join(scene.label for scene in suspects) or "no scene yet",
                        "it is" if len(suspects) == 1 else "they are")
         for scene in suspects:
-            again, _ = _run_in_pool([scene], 1, record_again)
+            again, _ = _run_in_pool([scene], 1, record_again, progress)
             if again:
                 record(SceneOutcome(scene, "failed", "its worker process died twice while running it "
                                                      "(killed by a signal, or out of memory)", math.nan))
 
 
-def _run_in_pool(pending: Sequence[SweepScene], workers: int, record) -> tuple[list, set]:
-    """Run scenes in one process pool; returns (scenes lost to a dead worker, names of the scenes started)."""
+def _run_in_pool(pending: Sequence[SweepScene], workers: int, record, progress=None) -> tuple[list, set]:
+    """Run scenes in one process pool; returns (scenes lost to a dead worker, names of the scenes started).
+
+    The pool is created and fed by the calling thread, which waits here until
+    it is shut down: the workers' parent-death signal (:func:`_die_with_parent`)
+    fires when the thread that started them ends, so it must outlive them.
+    """
     # spawn: each worker imports porefluid afresh (no forked BLAS or FiPy state).
     context = multiprocessing.get_context("spawn")
     event = context.Event()
     started_queue = context.SimpleQueue()
+    # The workers' progress comes back through a queue that the wait loop drains.
+    progress_queue = context.Queue() if progress is not None else None
+    by_name = {scene.name: scene for scene in pending}
     executor = ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=_worker_init,
                                    initargs=(event, os.getpid(), logging.getLogger("porefluid").getEffectiveLevel(),
-                                             started_queue))
+                                             started_queue, progress_queue))
     futures = {}
     recorded = set()
     broken: list[SweepScene] = []
+
+    def drain() -> None:
+        while progress_queue is not None:
+            try:
+                name, fraction = progress_queue.get_nowait()
+            except queue_module.Empty:
+                return
+            progress(by_name[name], fraction)
 
     def collect(future) -> None:
         scene = futures[future]
@@ -672,7 +763,8 @@ def _run_in_pool(pending: Sequence[SweepScene], workers: int, record) -> tuple[l
         futures = {executor.submit(_run_one, scene): scene for scene in pending}
         remaining = set(futures)
         while remaining:
-            done, remaining = wait(remaining, timeout=0.5, return_when=FIRST_COMPLETED)
+            done, remaining = wait(remaining, timeout=0.2, return_when=FIRST_COMPLETED)
+            drain()
             for future in done:
                 collect(future)
     except BaseException:
@@ -694,7 +786,7 @@ def _run_in_pool(pending: Sequence[SweepScene], workers: int, record) -> tuple[l
 
 # --------------------------------------------------------------------------- summary
 def _row_of(scene: SweepScene, outcome: SceneOutcome | None) -> dict:
-    from ..results.files import ResultFileError, read_result
+    from ..results.files import ResultFileError, read_result, verify_result
 
     row = {column: "" for column in SUMMARY_COLUMNS}
     row.update(scene=scene.name, label=scene.label, file=str(scene.result_path),
@@ -705,6 +797,9 @@ def _row_of(scene: SweepScene, outcome: SceneOutcome | None) -> dict:
     stored, problem = None, ""
     if os.path.lexists(scene.result_path):
         try:
+            # The sweeps' rule (strict verify_result): an unsealed version 1 file is no result of the
+            # sweep, as its scene was run again.
+            verify_result(scene.result_path)
             stored = read_result(scene.result_path)
         except ResultFileError as exc:  # a damaged file is a row of the table, never a crash of it
             problem = f"result file {exc.problem}"

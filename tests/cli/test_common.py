@@ -1,4 +1,4 @@
-"""porefluid.cli.common: the progress bar, value formatting and the printed rows of every verb."""
+"""porefluid.cli.common: value formatting and the printed rows of every verb (the progress bars: test_progress)."""
 
 import io
 import math
@@ -7,7 +7,6 @@ from types import SimpleNamespace
 import numpy as np
 
 from porefluid.cli.common import (
-    ProgressBar,
     UsageError,
     format_value,
     numbers_table,
@@ -17,26 +16,6 @@ from porefluid.cli.common import (
 from porefluid.physics.constants import STANDARD_GRAVITY
 from porefluid.physics.numbers import scene_numbers
 from tests.physics.test_materials import water_bed
-
-
-class Terminal(io.StringIO):
-    def isatty(self):
-        return True
-
-
-def test_progress_bar_draws_only_on_a_terminal():
-    piped = io.StringIO()
-    bar = ProgressBar("dense", piped)
-    bar(0.5)
-    bar(1.0)
-    assert piped.getvalue() == ""  # a log file gets no carriage returns
-    terminal = Terminal()
-    bar = ProgressBar("dense", terminal)
-    bar(0.5)
-    bar(1.0)
-    drawn = terminal.getvalue()
-    assert drawn.startswith("\rdense [" + "#" * 15 + "." * 15 + "]  50.0%")
-    assert drawn.endswith("[" + "#" * 30 + "] 100.0%\n")
 
 
 def test_format_value():

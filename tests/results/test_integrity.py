@@ -88,6 +88,19 @@ def test_corruption_is_detected(result_file, how):
         read_result(result_file)
 
 
+@pytest.mark.parametrize("how", ["middle quarter zeroed", "last 4 KiB overwritten", "truncated"])
+def test_damage_is_found_before_hdf5_reads_the_file(result_file, how, monkeypatch):
+    """HDF5 looped for ever on a zeroed global heap (a sweep's result, middle quarter zeroed): the bytes
+    are checked against the digest in the user block first, and HDF5 never sees a damaged sealed file."""
+    damaged(result_file, how)
+
+    def no_hdf5(*args, **kwargs):
+        raise AssertionError("HDF5 opened a damaged file")
+    monkeypatch.setattr(files.h5py, "File", no_hdf5)
+    with pytest.raises(ResultFileError, match="truncated" if how == "truncated" else "does not match"):
+        verify_result(result_file)
+
+
 def test_a_file_without_the_completion_marker_is_incomplete(tiny_run, tmp_path, monkeypatch):
     monkeypatch.setattr(files, "_seal", lambda f: None)  # as an interrupted (or a porefluid 0.2) writer
     path = write_result(tmp_path / "unsealed.h5", tiny_run)
@@ -99,6 +112,31 @@ def test_a_value_changed_after_writing_is_detected(result_file):
     with h5py.File(result_file, "r+") as f:
         f["summary/max_penetration"][()] = 1.0
     with pytest.raises(ResultFileError, match="does not match its stored digest"):
+        verify_result(result_file)
+
+
+@pytest.mark.parametrize("change", ["a dimension scale detached", "a scenario attribute changed"])
+def test_the_digest_covers_the_netcdf_layout(result_file, change, monkeypatch):
+    """The seal comes after the dimension scales and the /scenario groups (format version 2): they are covered.
+
+    By both digests: the file's bytes (in the user block) and, with that check set aside, the
+    content digest of the attributes and datasets.
+    """
+    with h5py.File(result_file, "r") as f:
+        assert f.userblock_size == files.USER_BLOCK_SIZE
+    assert result_file.read_bytes().startswith(files.FILE_DIGEST_TAG)
+    with h5py.File(result_file, "r") as f:
+        assert f.attrs["format_version"] == 2 and f["fields/pressure"].dims[2][0].name == "/fields/r"
+    verify_result(result_file)
+    with h5py.File(result_file, "r+") as f:
+        if change == "a dimension scale detached":
+            f["fields/pressure"].dims[2].detach_scale(f["fields/r"])
+        else:
+            f["scenario/impactor"].attrs["speed"] = 99.0
+    with pytest.raises(ResultFileError, match="does not match its stored digest"):
+        verify_result(result_file)
+    monkeypatch.setattr(files, "_check_file_digest", lambda path: False)
+    with pytest.raises(ResultFileError, match="content does not match its stored digest$"):
         verify_result(result_file)
 
 
@@ -154,7 +192,7 @@ def test_sigkill_during_the_write_leaves_nothing_under_the_final_name(tmp_path, 
     # The next run into the folder removes it (its writer is dead) and writes its own result.
     assert main(["run", str(DENSE), *TINY, "-o", str(folder / "next.h5")]) == 0
     assert partials(folder) == []
-    assert sorted(p.name for p in folder.iterdir()) == ["next.h5"]
+    assert sorted(p.name for p in folder.iterdir()) == ["next.h5", "next.xmf"]  # the result and its ParaView sidecar
 
 
 def test_sigkill_while_overwriting_keeps_the_previous_result(result_file, tmp_path):
