@@ -14,6 +14,8 @@ def add_command(subparsers, name: str) -> None:
     p.add_argument("--rounds", type=int, default=3, help="fits of each constant (default 3)")
     p.add_argument("-j", "--jobs", type=int, default=None, help="worker processes (default: all cores)")
     p.add_argument("--quick", action="store_true", help="two dry and two dense conditions at 16 cells (a check)")
+    p.add_argument("--predictions", action="store_true",
+                   help="no fit: the shipped constants on dry impacts the fit did not use, against the Uehara law")
     p.set_defaults(handler=_cmd_calibrate)
 
 
@@ -32,6 +34,12 @@ def _cmd_calibrate(args) -> int:
     from ..studies import calibration
 
     cells = 16 if args.quick else args.cells
+    if args.predictions:
+        print(f"shipped C_d on dry impacts outside the fit, at {cells} cells per diameter (Uehara law, mu = tan 25 deg)")
+        for row in calibration.dry_predictions(cells, workers=args.jobs):
+            print(f"  {row['label']:<28} {1e3 * row['depth']:7.2f} mm   Uehara {1e3 * row['uehara_depth']:7.2f} mm   "
+                  f"{100 * (row['depth'] / row['uehara_depth'] - 1):+6.1f} %   ({row['stop_reason']})")
+        return 0
     dry = calibration.DRY_IMPACTS[:2] if args.quick else calibration.DRY_IMPACTS
     dense = calibration.DENSE_IMPACTS[1:3] if args.quick else calibration.DENSE_IMPACTS
     print(f"calibrating at {cells} cells per diameter: {len(dry)} dry impacts, {len(dense)} dense ones")

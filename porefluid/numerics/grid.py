@@ -25,8 +25,8 @@ def graded_spacing(length: float, cell_size: float, core_size: float, growth_fac
 
     The core holds a whole number of cells (so a face sits exactly at
     ``core_size``); outside it each cell is ``growth_factor`` times the
-    previous one, up to ``max_cell_size`` when given; the last cell is
-    adjusted so the sizes add up to ``length``.
+    previous one, up to ``max_cell_size`` when given; the last cell (or two,
+    under the cap) is adjusted so the sizes add up to ``length``.
     """
     n_core = max(1, int(round(core_size / cell_size)))
     core = np.full(n_core, core_size / n_core)
@@ -36,7 +36,11 @@ def graded_spacing(length: float, cell_size: float, core_size: float, growth_fac
     while remaining > 1e-12 * length:
         h = h * growth_factor if max_cell_size is None else min(h * growth_factor, max(max_cell_size, h))
         if h >= remaining or remaining - h < 0.5 * h * growth_factor:
-            sizes.append(remaining)
+            if max_cell_size is not None and remaining > max(max_cell_size, core[-1]):
+                # The cap holds for the last cells too: split the remainder in two.
+                sizes.extend([0.5 * remaining, 0.5 * remaining])
+            else:
+                sizes.append(remaining)
             break
         sizes.append(h)
         remaining -= h

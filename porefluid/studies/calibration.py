@@ -73,6 +73,13 @@ DRY_IMPACTS = (
     DryImpact("wood 50.8 mm at 2 m/s", 0.0508, 700.0, 2.0),
 )
 
+#: Other spheres in those ranges, not used by the fit: the law's predictions (``porefluid calibrate --predictions``).
+DRY_PREDICTIONS = (
+    DryImpact("steel 12.7 mm at 3 m/s", 0.0127, 7800.0, 3.0),
+    DryImpact("glass 25.4 mm at 1.5 m/s", 0.0254, 2520.0, 1.5),
+    DryImpact("nylon 38.1 mm at 2.5 m/s", 0.0381, 1140.0, 2.5),
+)
+
 #: The paper's Fig. 3: 170 um beads in water (D = 25.2 mm at 1, 2.5, 5.3 m/s; D = 16.5 mm at 3.5 m/s)
 #: and 500 um beads in the UCON mixture, over its range of dphi.
 DENSE_IMPACTS = (
@@ -212,12 +219,25 @@ def _fit_log_linear(trials: list[tuple[float, dict]], keys) -> float:
     return math.exp(min(max(u, u1 - math.log(10.0)), u1 + math.log(10.0)))
 
 
+def uehara_reference(impact: DryImpact) -> float:
+    """The Uehara depth of a sphere on :data:`DRY_BED` (mu = tan beta0), m."""
+    return uehara_depth(impact.diameter, impact.density, impact.speed,
+                        DRY_BED["packing_fraction"] * DRY_BED["density"],
+                        math.tan(math.radians(GLASS_BEAD_FRICTION_ANGLE)))
+
+
+def dry_predictions(cells_per_diameter: int = 32, impacts=DRY_PREDICTIONS, workers=None) -> list[dict]:
+    """The default model's final depths against the Uehara law for spheres the fit did not see."""
+    drag = PRESET_VALUES["default"]["drag_coefficient"]
+    summaries = run_all((dry_scenario(i, drag, cells_per_diameter) for i in impacts), workers)
+    return [{"label": i.label, "depth": s["max_penetration"], "uehara_depth": uehara_reference(i),
+             "stop_reason": s["stop_reason"]} for i, s in zip(impacts, summaries)]
+
+
 def fit_drag_coefficient(cells_per_diameter: int = 48, impacts=DRY_IMPACTS, workers=None,
                          start: float | None = None, rounds: int = 3) -> Fit:
     """C_d minimising the log residuals of the final depths against the Uehara law."""
-    mu = math.tan(math.radians(GLASS_BEAD_FRICTION_ANGLE))
-    bulk = DRY_BED["packing_fraction"] * DRY_BED["density"]
-    references = [{"max_penetration": uehara_depth(i.diameter, i.density, i.speed, bulk, mu)} for i in impacts]
+    references = [{"max_penetration": uehara_reference(i)} for i in impacts]
     value = start or PRESET_VALUES["default"]["drag_coefficient"]
     trials, keys = [], ("max_penetration",)
     guesses = [value, 1.5 * value]

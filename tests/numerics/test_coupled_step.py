@@ -1,121 +1,129 @@
-"""porefluid.numerics.coupled_step: the root finder of the implicit coupling and one coupled step."""
+"""porefluid.numerics.coupled_step: one implicit step of pressure, packing and sphere motion."""
 
-import math
+import dataclasses
 
 import numpy as np
 import pytest
 
+from porefluid.numerics import Simulation
 from porefluid.numerics.coupled_step import (
+    ConvergenceError,
     History,
     SimulationError,
-    acceleration,
+    SolverMemory,
     check_finite,
+    contact_state,
     coupled_step,
-    solve_speed,
 )
 from porefluid.numerics.problem import DiscreteProblem
 from porefluid.numerics.timestepping import bdf_coefficients
 from porefluid.scenario import load_scenario, resolve
 from tests.paths import SCENARIOS
 
-
-class Recorded:
-    """A residual that remembers where it was evaluated."""
-
-    def __init__(self, function):
-        self.function = function
-        self.calls = []
-
-    def __call__(self, u):
-        self.calls.append(u)
-        return self.function(u)
+COARSE = ["numerics.cell_size=0.0015", "numerics.growth_factor=1.2", "output.snapshots=0", "output.probes=[]"]
+V = 2.35
 
 
-def test_secant_converges_on_a_smooth_residual_and_returns_its_slope():
-    residual = Recorded(lambda u: u ** 3 + 4.0 * u - 5.0)  # root 1, slope 7 there
-    root, evaluations, slope = solve_speed(residual, guess=0.8, slope=None, tolerance=1e-12, max_iterations=30,
-                                           span=2.0)
-    np.testing.assert_allclose(root, 1.0, atol=1e-12)
-    assert evaluations == len(residual.calls) < 12  # superlinear: a handful of pressure solves
-    assert residual.calls[-1] == root  # the caller's fields are those of the returned speed
-    np.testing.assert_allclose(slope, 7.0, rtol=1e-6)
-
-
-def test_a_good_slope_from_the_previous_step_saves_evaluations():
-    residual = Recorded(lambda u: 3.0 * (u - 1.7))
-    cold = solve_speed(residual, 1.0, None, 1e-12, 30, 2.0)
-    warm = solve_speed(Recorded(lambda u: 3.0 * (u - 1.7)), 1.0, 3.0, 1e-12, 30, 2.0)
-    np.testing.assert_allclose([cold[0], warm[0]], 1.7, atol=1e-12)
-    assert warm[1] < cold[1]
-
-
-def test_brent_fallback_on_the_dead_zone_of_the_contact_law():
-    """max(., 0) in the contact stress makes the residual flat where the bed carries no load.
-
-    The secant sees two equal residuals and gives up; the bracket is widened
-    from guess +- span until the residual changes sign, and Brent finds the root."""
-    residual = Recorded(lambda u: -1.0 if u < 5.0 else u - 6.0)
-    root, evaluations, slope = solve_speed(residual, guess=0.0, slope=None, tolerance=1e-10, max_iterations=30,
-                                           span=1.0)
-    np.testing.assert_allclose(root, 6.0, atol=1e-10)
-    assert slope is None  # no secant slope to hand on
-    assert residual.calls[-1] == root
-    assert evaluations >= 200  # counted as the fallback's budget
-
-
-def test_brent_fallback_when_the_secant_does_not_converge():
-    # A kink with infinite slope at the root: the secant needs more than 3 iterations.
-    residual = Recorded(lambda u: math.copysign(abs(u - 1.0) ** 0.5, u - 1.0))
-    root, _, slope = solve_speed(residual, guess=0.2, slope=None, tolerance=1e-9, max_iterations=3, span=1.0)
-    np.testing.assert_allclose(root, 1.0, atol=1e-9)
-    assert slope is None and residual.calls[-1] == root
-
-
-def test_no_bracket_is_an_error():
-    with pytest.raises(SimulationError, match="found no bracket for the speed"):
-        solve_speed(lambda u: -1.0, guess=0.0, slope=None, tolerance=1e-10, max_iterations=5, span=1.0)
-
-
-# --------------------------------------------------------------------------- one step of a real scene
-COARSE = ["numerics.cell_size=0.002", "numerics.growth_factor=1.2", "output.snapshots=0", "output.probes=[]"]
+def problem_of(*overrides):
+    return DiscreteProblem(resolve(load_scenario(SCENARIOS / "dense_water.toml", COARSE + list(overrides))))
 
 
 @pytest.fixture(scope="module")
-def problem():
-    return DiscreteProblem(resolve(load_scenario(SCENARIOS / "dense_water.toml", COARSE)))
+def default():
+    return problem_of()
 
 
 def start(problem):
     zero = np.zeros(problem.grid.n_cells)
-    return History(zero, zero, None, None)
+    log_phi = np.full(problem.grid.n_cells, problem.log_initial_packing) if problem.model.packing_evolution else None
+    return History(zero, zero, log_phi, log_phi)
 
 
-def test_a_coupled_step_satisfies_newtons_law_in_bdf_form(problem):
-    """From mid-impact (delta = 1 mm, U = 2 m/s): c1 U - c2 U^n + c3 U^{n-1} = dt a(U, delta(U)) at the root."""
-    dt, coefficients = 4e-6, bdf_coefficients(2, 1.0)
-    c1, c2, c3 = coefficients
-    previous = (0.99e-3, 2.01)
-    step = coupled_step(problem, 1e-3, 2.0, -1000.0, previous, dt, coefficients, start(problem), slope=None)
+def mid_impact_step(problem, dt=4e-6, memory=None):
+    """From delta = 1 mm, U = 2 m/s (the dense case 0.4 ms after contact), one BDF2 step."""
+    coefficients = bdf_coefficients(2, 1.0)
+    previous = (1e-3 - dt * 2.01, 2.01)
+    step = coupled_step(problem, 1e-3, 2.0, -1000.0, previous, dt, coefficients, start(problem),
+                        memory if memory is not None else SolverMemory())
+    return step, previous, coefficients
+
+
+def test_a_coupled_step_satisfies_newtons_law_in_bdf_form(default):
+    """c1 delta - c2 delta^n + c3 delta^{n-1} = dt U and c1 U - ... = dt a(U, fields) at the converged step."""
+    dt = 4e-6
+    step, previous, (c1, c2, c3) = mid_impact_step(default, dt)
     np.testing.assert_allclose(c1 * step.penetration - c2 * 1e-3 + c3 * previous[0], dt * step.speed, rtol=1e-12)
     residual = c1 * step.speed - c2 * 2.0 + c3 * previous[1] - dt * step.acceleration
-    assert abs(residual) < 1e-9 * 2.35  # the coupling tolerance is relative to V
-    # The acceleration is Newton's law evaluated on the returned fields (no stale iterate).
-    np.testing.assert_allclose(step.acceleration, acceleration(problem, step.penetration, step.speed, step.solution),
-                               rtol=1e-14)
-    assert step.acceleration < 0 and step.solution.contact_pressure < 0  # suction brakes the sphere
-    assert step.evaluations >= 2 and step.slope is not None and step.slope > 0
+    assert abs(residual) < 1e-9 * V  # well inside the coupling tolerance (1e-6 V)
+    # The acceleration is Newton's law on the returned fields: recomputed from them, it agrees.
+    geometry = default.geometry(step.penetration)
+    contact, force, effective, share = contact_state(default, geometry, step.solution.pressure)
+    law = default.contact_law
+    expected = default.gravity - law.force(step.penetration, step.speed, geometry.contact_radius, contact, force,
+                                           default.scene.diameter, effective, share) / default.scene.mass
+    np.testing.assert_allclose(step.acceleration, expected, rtol=1e-12)
+    np.testing.assert_allclose(step.solution.contact_pressure, contact, rtol=1e-12)
+    # Dense bed: the dilatancy sucks (P_c < 0), the grains carry more than their weight, the sphere brakes.
+    assert step.acceleration < 0 and contact < 0 and share >= 1.0
+    assert 1 <= step.evaluations <= 20
 
 
-def test_prescribed_motion_takes_one_pressure_solve(problem):
-    scene = resolve(load_scenario(SCENARIOS / "dense_water.toml", COARSE + ["impactor.motion=constant_speed"]))
-    prescribed = DiscreteProblem(scene)
-    step = coupled_step(prescribed, 1e-3, 2.35, 0.0, None, 1e-5, bdf_coefficients(2, None), start(prescribed), None)
-    assert step.speed == 2.35 and step.evaluations == 1 and step.acceleration == 0.0
-    np.testing.assert_allclose(step.penetration, 1e-3 + 1e-5 * 2.35, rtol=1e-14)
+def test_the_step_converges_to_its_tolerance(default):
+    """Tightening the closure tolerance by 100 moves the step by less than the looser tolerance."""
+    loose, _, _ = mid_impact_step(default)
+    tight_problem = problem_of("numerics.closure_tolerance=1e-9", "numerics.coupling_tolerance=1e-9")
+    tight, _, _ = mid_impact_step(tight_problem)
+    np.testing.assert_allclose(loose.speed, tight.speed, rtol=1e-6)
+    scale = np.abs(tight.solution.pressure).max()
+    assert np.abs(loose.solution.pressure - tight.solution.pressure).max() < 1e-5 * scale
 
 
-def test_non_finite_results_are_refused(problem):
-    step = coupled_step(problem, 1e-3, 2.0, -1000.0, None, 4e-6, bdf_coefficients(1, None), start(problem), None)
+def test_the_packing_dilates_where_the_grains_are_sheared(default):
+    """Dense bed: ln(phi) falls in the sheared zone (dilation), stays ln(phi0) elsewhere."""
+    step, _, _ = mid_impact_step(default)
+    log_phi = step.solution.log_packing
+    initial = default.log_initial_packing
+    zone = default.geometry(step.penetration).zone > 0
+    assert np.all(log_phi[zone] <= initial + 1e-15) and np.any(log_phi[zone] < initial)
+    np.testing.assert_array_equal(log_phi[~zone], initial)
+
+
+def test_prescribed_motion_keeps_the_speed(default):
+    prescribed = problem_of("impactor.motion=constant_speed")
+    step = coupled_step(prescribed, 1e-3, V, 0.0, None, 1e-5, bdf_coefficients(2, None), start(prescribed),
+                        SolverMemory())
+    assert step.speed == V and step.acceleration == 0.0
+    np.testing.assert_allclose(step.penetration, 1e-3 + 1e-5 * V, rtol=1e-14)
+
+
+def test_paper_preset_step_needs_no_closure():
+    """The paper's law: frozen packing, flat punch; the step carries no packing field."""
+    paper = problem_of('model.preset="paper"')
+    assert paper.cut is None and not paper.pressure_dependent_source
+    step, _, _ = mid_impact_step(paper)
+    assert step.solution.log_packing is None and step.evaluations <= 4
+
+
+def test_a_step_that_does_not_converge_says_so(default):
+    starved = problem_of("numerics.max_closure_iterations=1")
+    with pytest.raises(ConvergenceError, match="did not converge in 1 iterations"):
+        mid_impact_step(starved)
+
+
+def test_the_controller_halves_a_step_that_does_not_converge():
+    """With 3 iterations a step, some steps fail; halved, they pass, and the run is the same to ~1e-3."""
+    base = load_scenario(SCENARIOS / "dense_water.toml", COARSE + ["numerics.cell_size=0.002"])
+    reference = Simulation(base).run()
+    starved = Simulation(dataclasses.replace(base, numerics=dataclasses.replace(
+        base.numerics, max_closure_iterations=3))).run()
+    assert reference.diagnostics["rejected_steps"] == 0
+    assert starved.diagnostics["rejected_steps"] > 0
+    for key in ("max_penetration", "max_deceleration"):
+        np.testing.assert_allclose(starved.summary[key], reference.summary[key], rtol=3e-3)
+
+
+def test_non_finite_results_are_refused(default):
+    step, _, _ = mid_impact_step(default)
     check_finite(step, "dense", 0.0, 4e-6)
     step.solution.pressure[0] = np.nan
     with pytest.raises(SimulationError, match="non-finite pressure or speed at t = 4e-06 s"):

@@ -16,19 +16,14 @@ import pytest
 
 from porefluid.numerics import run_scenario
 from porefluid.physics.contact import dilatant_friction_angle
-from porefluid.physics.presets import GLASS_BEAD_FRICTION_ANGLE, PRESET_VALUES
+from porefluid.physics.presets import PRESET_VALUES
 from porefluid.scenario import load_scenario, resolve
-from porefluid.studies.calibration import DRY_BED, DRY_IMPACTS, DryImpact, dry_scenario, uehara_depth
+from porefluid.studies.calibration import DRY_IMPACTS, DRY_PREDICTIONS, dry_scenario, uehara_depth, uehara_reference
 from tests.paths import SCENARIOS
 
 UEHARA_TOLERANCE = 0.30
 
-#: (D, rho_b, V) triples inside Uehara et al.'s ranges and outside the calibration set.
-HELD_OUT = (
-    DryImpact("steel 12.7 mm at 3 m/s", 0.0127, 7800.0, 3.0),
-    DryImpact("glass 25.4 mm at 1.5 m/s", 0.0254, 2520.0, 1.5),
-    DryImpact("nylon 38.1 mm at 2.5 m/s", 0.0381, 1140.0, 2.5),
-)
+HELD_OUT = DRY_PREDICTIONS  # (D, rho_b, V) inside Uehara et al.'s ranges, outside the calibration set
 
 
 def test_held_out_spheres_are_not_the_calibration_set():
@@ -38,13 +33,11 @@ def test_held_out_spheres_are_not_the_calibration_set():
 
 @pytest.mark.parametrize("impact", HELD_OUT, ids=lambda i: i.label)
 def test_dry_bed_final_depth_follows_the_uehara_law(impact):
-    """Measured at D/32 (the calibration's resolution): +2.9 %, +9.3 %, -3.5 %."""
+    """Measured at D/32 (the calibration's resolution; ``porefluid calibrate --predictions``): +2.9 %, +9.3 %, -3.5 %."""
     drag = PRESET_VALUES["default"]["drag_coefficient"]
     result = run_scenario(dry_scenario(impact, drag, 32))
     assert result.diagnostics["stop_reason"] == "stopped"
-    friction = math.tan(math.radians(GLASS_BEAD_FRICTION_ANGLE))
-    expected = uehara_depth(impact.diameter, impact.density, impact.speed,
-                            DRY_BED["packing_fraction"] * DRY_BED["density"], friction)
+    expected = uehara_reference(impact)
     depth = result.summary["max_penetration"]
     assert abs(depth / expected - 1.0) < UEHARA_TOLERANCE, (depth, expected)
 

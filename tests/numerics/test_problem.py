@@ -1,4 +1,4 @@
-"""porefluid.numerics.problem: the discrete problem a scene builds once (grid, kernel, law, bounds)."""
+"""porefluid.numerics.problem: the discrete problem a scene builds once (grid, operator, zone, law, bounds)."""
 
 import math
 
@@ -6,13 +6,17 @@ import numpy as np
 import pytest
 
 from porefluid.numerics.problem import DiscreteProblem
-from porefluid.numerics.shape_factor import REFERENCE_SHAPE_FACTORS
+from porefluid.numerics.shape_factor import REFERENCE_SHAPE_FACTORS, reference_shape_factor
 from porefluid.physics.constants import STANDARD_GRAVITY
+from porefluid.physics.contact import bearing_capacity_factor, submerged_volume
+from porefluid.physics.presets import PRESET_VALUES, terzaghi_failure_depth
 from porefluid.scenario import load_scenario, resolve
 from tests.paths import SCENARIOS
 
 COARSE = ["numerics.cell_size=0.002", "numerics.growth_factor=1.2"]
 D = 0.0252
+R = D / 2
+EXTENT = terzaghi_failure_depth(25.0)
 
 
 def problem_of(*overrides, name="dense_water"):
@@ -24,23 +28,47 @@ def dense():
     return problem_of()
 
 
-def test_the_grid_and_operator_follow_the_scene(dense):
-    assert dense.grid.r_faces[-1] == pytest.approx(0.09) and dense.grid.z_faces[0] == pytest.approx(-0.095)
-    # The core 0.75 D = 18.9 mm holds a whole number of cells: 9 of 2.1 mm for the asked 2 mm.
-    np.testing.assert_allclose(np.diff(dense.grid.r_faces)[:9], 0.75 * D / 9, rtol=1e-12)
-    np.testing.assert_allclose(dense.operator.mobility, 3.0e-11 / 1.0e-3, rtol=1e-14)
-    np.testing.assert_allclose(dense.operator.storage, 4.5e-10 * (1 - 0.604), rtol=1e-14)
-    assert dense.shape == "hemisphere" and dense.shape_factor == REFERENCE_SHAPE_FACTORS["hemisphere"]
+@pytest.fixture(scope="module")
+def paper():
+    return problem_of('model.preset="paper"')
 
 
-def test_the_contact_law_switches(dense):
-    # dense_water has gravity, lithostatic stress and drag on: phi0 Delta_rho g and C_d = 0.5.
+def test_the_grid_and_operator_follow_the_scene(dense, paper):
+    for problem in (dense, paper):
+        assert problem.grid.r_faces[-1] == pytest.approx(0.09) and problem.grid.z_faces[0] == pytest.approx(-0.095)
+        # The core 0.75 D = 18.9 mm holds a whole number of cells: 9 of 2.1 mm for the asked 2 mm.
+        np.testing.assert_allclose(np.diff(problem.grid.r_faces)[:9], 0.75 * D / 9, rtol=1e-12)
+    np.testing.assert_allclose(paper.operator.mobility, 3.0e-11 / 1.0e-3, rtol=1e-14)
+    np.testing.assert_allclose(paper.operator.storage, 4.5e-10 * (1 - 0.604), rtol=1e-14)
+    assert paper.cut is None and dense.disc is None
+    assert paper.shape_factor == REFERENCE_SHAPE_FACTORS["hemisphere"]
+    assert dense.shape_factor == reference_shape_factor("hemisphere", EXTENT)
+
+
+def test_a_sinking_sphere_stays_resolved_to_the_bottom():
+    """Default: below the core, vertical cells of at most D/32 down to the bottom; the paper's grid grows freely."""
+    fine = ["numerics.cell_size=0.0004"]
+    default, paper = problem_of(*fine).grid, problem_of(*fine, 'model.preset="paper"').grid
+    assert np.diff(default.z_faces).max() <= D / 32 * (1 + 1e-12)
+    assert np.diff(paper.z_faces).max() > 4 * D / 32
+    assert default.n_z > paper.n_z and default.n_r == paper.n_r
+
+
+def test_the_contact_law_of_each_preset(dense, paper):
     law = dense.contact_law
-    assert law.bearing_factor == 12.0 and dense.gravity == STANDARD_GRAVITY
+    alpha = PRESET_VALUES["default"]["dilatancy_constant"]
+    beta = math.atan(math.tan(math.radians(25.0)) + alpha * (0.604 - 0.585))
+    np.testing.assert_allclose(law.bearing_factor, bearing_capacity_factor(beta), rtol=1e-12)
+    assert dense.gravity == STANDARD_GRAVITY
     np.testing.assert_allclose(law.lithostatic_gradient, 0.604 * 1500.0 * STANDARD_GRAVITY, rtol=1e-14)
-    assert law.drag_coefficient == 0.5
-    paper = problem_of("model.gravity=false", "model.lithostatic_stress=false", "model.drag=false").contact_law
-    assert (paper.lithostatic_gradient, paper.drag_coefficient) == (0.0, 0.0)
+    assert law.drag_coefficient == PRESET_VALUES["default"]["drag_coefficient"]
+    assert law.liquid_drag_coefficient == 0.5
+    assert law.pore_pressure_force and law.fluid_density == 1000.0
+    np.testing.assert_allclose(law.mixture_density, 0.604 * 2500.0 + 0.396 * 1000.0, rtol=1e-14)
+    paper_law = paper.contact_law
+    assert paper_law.bearing_factor == 12.0 and paper.gravity == 0.0
+    assert (paper_law.lithostatic_gradient, paper_law.drag_coefficient, paper_law.fluid_density) == (0.0, 0.0, 0.0)
+    assert not paper_law.pore_pressure_force
 
 
 def test_lowest_pressure_per_cell(dense):
@@ -52,23 +80,44 @@ def test_lowest_pressure_per_cell(dense):
     np.testing.assert_allclose(gas.minimum_pressure, -101325.0, rtol=1e-14)
 
 
-def test_shear_rate_is_n_u_over_a_times_the_kernel(dense):
-    volumes = dense.grid.cell_volumes
-    a, rate = dense.shear_rate(2.0, 0.002)
-    np.testing.assert_allclose(a, D * math.sqrt(0.002 / D - (0.002 / D) ** 2), rtol=1e-12)
-    # The hemisphere kernel has volume a^3/3 (without 2 pi), so the integral of gammadot is N |U| a^2 / 3.
-    np.testing.assert_allclose(volumes @ rate, dense.shape_factor * 2.0 * a ** 2 / 3.0, rtol=1e-12)
-    np.testing.assert_allclose(dense.shear_rate(-2.0, 0.002)[1], rate, rtol=0)  # |U|: rebound shears too
-    assert dense.shear_rate(2.0, 0.0) == (0.0, pytest.approx(np.zeros(dense.grid.n_cells)))
+def _zone_volume(problem, penetration):
+    return problem.grid.cell_volumes @ problem.geometry(penetration).zone
 
 
-def test_the_kernel_follows_the_sphere_only_when_asked():
-    """Past delta = D/2 the contact radius stays D/2; with source_follows_sphere its centre sinks."""
-    flat = problem_of()
-    follows = problem_of("model.source_follows_sphere=true")
-    deep = 0.5 * D + 0.006
-    _, at_surface = flat.shear_rate(1.0, deep)
-    _, below = follows.shear_rate(1.0, deep)
-    above_centre = np.repeat(flat.grid.z_faces[:-1] >= -0.006 - 1e-12, flat.grid.n_r)  # cells wholly above z = -6 mm
-    assert at_surface[above_centre].any() and not below[above_centre].any()
-    np.testing.assert_allclose(flat.grid.cell_volumes @ below, flat.grid.cell_volumes @ at_surface, rtol=1e-12)
+def test_the_sheared_zone_is_the_half_ball_less_the_sphere(dense):
+    """delta < D/2: the half ball of radius e a under the surface, less the sphere's cap (volumes r dr dz)."""
+    delta = 0.003
+    a = math.sqrt(D * delta - delta ** 2)
+    expected = (EXTENT * a) ** 3 / 3.0 - submerged_volume(delta, D) / (2 * math.pi)
+    np.testing.assert_allclose(_zone_volume(dense, delta), expected, rtol=1e-9)
+
+
+def test_the_zone_follows_the_sphere_once_its_equator_is_under(dense, paper):
+    """delta > D/2: the half ball of radius e D/2 below the equator plane, less the sphere's lower half."""
+    delta = R + 0.006
+    geometry = dense.geometry(delta)
+    above_equator = np.repeat(dense.grid.z_faces[:-1] >= -0.006 - 1e-12, dense.grid.n_r)
+    assert not geometry.zone[above_equator].any()
+    expected = (EXTENT * R) ** 3 / 3.0 - R ** 3 / 3.0
+    np.testing.assert_allclose(_zone_volume(dense, delta), expected, rtol=1e-9)
+    # The paper's zone stays at the surface, radius a = D/2.
+    np.testing.assert_allclose(_zone_volume(paper, delta), R ** 3 / 3.0, rtol=1e-9)
+
+
+def test_the_sphere_is_cut_out_of_the_bed_exactly(dense):
+    """The covered volume is the sphere's submerged volume; its leading surface projects to pi a^2."""
+    for delta in (0.002, R, D + 0.004):
+        cover = dense.geometry(delta).cover
+        covered = dense.grid.cell_volumes @ cover.cells.ravel()
+        np.testing.assert_allclose(covered, submerged_volume(delta, D) / (2 * math.pi), rtol=1e-9)
+        a = math.sqrt(max(D * delta - delta ** 2, 0.0)) if delta < R else R
+        leading = np.maximum(cover.projected, 0.0).sum()
+        # Exact while the equator is not under; below, a cell straddling the equator holds a piece of
+        # both halves and counts their net (measured -2.5e-4 at 2 mm cells).
+        np.testing.assert_allclose(leading, a ** 2 / 2.0, rtol=1e-9 if delta <= R else 1e-3)
+
+
+def test_geometry_is_cached_on_a_fine_grid_of_positions(dense):
+    g = dense.geometry(0.003)
+    assert dense.geometry(0.003 + 1e-4 * dense._geometry_resolution) is g
+    assert dense.geometry(0.003 + 2 * dense._geometry_resolution) is not g

@@ -1,0 +1,100 @@
+"""porefluid.studies.calibration and ``porefluid calibrate``: the references, the fit, the command."""
+
+import math
+
+import numpy as np
+import pytest
+
+from porefluid.cli.main import main
+from porefluid.physics.constants import STANDARD_GRAVITY
+from porefluid.physics.presets import PRESET_VALUES
+from porefluid.physics.reduced import solve_refined_model
+from porefluid.studies import calibration
+
+
+def test_uehara_depth_solves_its_implicit_law():
+    """d = (0.14/mu)(rho_b/rho_g)^(1/2) D^(2/3) (V^2/2g + d)^(1/3), at the fixed point."""
+    D, rho_b, V, rho_g, mu = 0.0254, 7800.0, 4.4, 1475.0, math.tan(math.radians(25.0))
+    d = calibration.uehara_depth(D, rho_b, V, rho_g, mu)
+    H = V * V / (2 * STANDARD_GRAVITY) + d
+    np.testing.assert_allclose(d, 0.14 / mu * math.sqrt(rho_b / rho_g) * D ** (2 / 3) * H ** (1 / 3), rtol=1e-10)
+    # Katsuragi & Durian's 1-inch steel ball at 4 m/s reaches ~7.5 cm (their force law); Uehara gives the same scale.
+    assert 0.05 < d < 0.10
+
+
+def test_dense_reference_is_the_papers_refined_model():
+    impact = calibration.DENSE_IMPACTS[2]
+    reference = calibration.dense_reference(impact)
+    model = solve_refined_model(impact.diameter, impact.speed, calibration.DENSE_SPHERE_DENSITY, impact.permeability,
+                                impact.viscosity, 2.5, math.radians(25.0), impact.packing_excess)
+    assert reference["stop_time"] == model.stop_time and reference["max_penetration"] == model.max_penetration
+
+
+def test_scenarios_carry_the_fitted_constant():
+    dry = calibration.dry_scenario(calibration.DRY_IMPACTS[0], 2.5, 24)
+    assert dry.model.drag_coefficient == 2.5 and dry.grains.packing_fraction == dry.grains.critical_packing_fraction
+    assert dry.numerics.cell_size == pytest.approx(0.0254 / 24)
+    dense = calibration.dense_scenario(calibration.DENSE_IMPACTS[0], 6.0, 24)
+    assert dense.model.dilatancy_constant == 6.0 and dense.model.preset == "default"
+    assert dense.grains.packing_fraction == pytest.approx(0.605)
+
+
+def _synthetic_runs(best, exponent, key):
+    """run_all replaced by a model whose log residual is exponent * log(x / best): the fit must find best."""
+    def run_all(scenarios, workers=None):
+        rows = []
+        for scenario in scenarios:
+            x = scenario.model.drag_coefficient if key == "drag" else scenario.model.dilatancy_constant
+            factor = (x / best) ** exponent
+            if key == "drag":
+                rows.append({"max_penetration": factor * calibration.uehara_reference(_dry_of(scenario)),
+                             "stop_reason": "stopped"})
+            else:
+                reference = calibration.dense_reference(_dense_of(scenario))
+                rows.append({k: factor * v for k, v in reference.items()})
+        return rows
+    return run_all
+
+
+def _dry_of(scenario):
+    return next(i for i in calibration.DRY_IMPACTS + calibration.DRY_PREDICTIONS
+                if i.diameter == scenario.impactor.diameter and i.speed == scenario.impactor.speed
+                and i.density == scenario.impactor.density)
+
+
+def _dense_of(scenario):
+    return next(i for i in calibration.DENSE_IMPACTS
+                if i.diameter == scenario.impactor.diameter and i.speed == scenario.impactor.speed
+                and abs(i.packing_excess - (scenario.grains.packing_fraction
+                                            - scenario.grains.critical_packing_fraction)) < 1e-12)
+
+
+def test_each_fit_recovers_a_known_optimum(monkeypatch):
+    """Residuals exactly linear in log(value): the log-linear fit lands on the optimum in its third round."""
+    monkeypatch.setattr(calibration, "run_all", _synthetic_runs(3.2, -0.4, "drag"))
+    drag = calibration.fit_drag_coefficient(16, rounds=3)
+    np.testing.assert_allclose(drag.value, 3.2, rtol=1e-9)
+    assert drag.rms < 1e-9 and len(drag.trials) == 3
+    monkeypatch.setattr(calibration, "run_all", _synthetic_runs(5.5, -0.3, "alpha"))
+    alpha = calibration.fit_dilatancy_constant(16, rounds=3)
+    np.testing.assert_allclose(alpha.value, 5.5, rtol=1e-9)
+    assert set(alpha.residuals) == {"max_penetration", "stop_time", "max_deceleration"}
+
+
+def test_the_command_prints_the_constants_and_their_residuals(monkeypatch, capsys):
+    def fake(scenarios, workers=None):
+        scenarios = list(scenarios)
+        if scenarios[0].name.startswith("dry"):
+            return _synthetic_runs(3.0, -0.4, "drag")(scenarios)
+        return _synthetic_runs(6.0, -0.3, "alpha")(scenarios)
+    monkeypatch.setattr(calibration, "run_all", fake)
+    assert main(["calibrate", "--quick", "-j", "1"]) == 0
+    out = capsys.readouterr().out
+    assert "drag_coefficient = 3 " in out and "dilatancy_constant = 6 " in out
+    assert "Uehara et al., PRL 90, 194301" in out and "Fig. 3 and Methods" in out
+    assert "steel 25.4 mm at 4.4 m/s" in out and "+0.0%" in out
+    assert main(["calibrate", "--predictions", "-j", "1"]) == 0
+    out = capsys.readouterr().out
+    # The predictions use the shipped C_d; with the fake law at best 3.0 their residuals are (C_d / 3)^-0.4 - 1.
+    expected = 100 * ((PRESET_VALUES["default"]["drag_coefficient"] / 3.0) ** -0.4 - 1)
+    assert f"{expected:+6.1f} %" in out and "nylon 38.1 mm at 2.5 m/s" in out
