@@ -26,6 +26,9 @@ def add_command(subparsers, name: str) -> None:
                    help="accuracy: the gas scene with C of order 0.1-1 (space/time ladders)")
     p.add_argument("--undrained", default="scenarios/powder50_air_vacuum.toml",
                    help="accuracy: the C >> 1 scene (undrained against transient)")
+    p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                   help="override a key in every scene of the report, e.g. --set model.preset='\"paper\"' for "
+                        "the paper's law (repeatable; kept runs are told apart by their scenario)")
     add_quiet_argument(p)
     p.set_defaults(handler=_cmd_report)
 
@@ -44,13 +47,13 @@ def _cmd_report(args) -> int:
     if args.kind == "accuracy":
         from ..reports import accuracy
 
-        scenes = [load_scenario(path) for path in (args.liquid, args.gas, args.undrained)]
+        scenes = [load_scenario(path, args.set) for path in (args.liquid, args.gas, args.undrained)]
         plan = accuracy.QUICK_PLAN if args.quick else accuracy.FULL_PLAN
         total = accuracy.planned_runs(scenes[0], scenes[2], plan)
     else:
         from ..reports import stability
 
-        design = stability.design(STABILITY_CELLS["quick" if args.quick else "full"])
+        design = stability.design(STABILITY_CELLS["quick" if args.quick else "full"], args.set)
         total = len(design)
     with multi_progress(f"report {args.kind}", total, quiet, unit="run") as display:
         runs = ReportRuns(folder=out / "runs", force=args.force, total=total,

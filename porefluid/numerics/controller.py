@@ -80,7 +80,7 @@ def stop_crossing(old_time: float, old_speed: float, speed: float, dt: float, st
     A sphere already below it before the step (it crept on until the braking
     rule held) stops at the step's end.
     """
-    if old_speed <= stop_speed or old_speed <= speed:
+    if old_speed < stop_speed or old_speed <= speed:
         return old_time + dt
     return old_time + (old_speed - stop_speed) / (old_speed - speed) * dt
 

@@ -107,9 +107,11 @@ class DiscreteProblem:
         # R and the zone's radius, z from the deeper of the tip and the zone's
         # bottom up to the surface (one cell of margin each way).
         r_faces, z_faces = self.grid.r_faces, self.grid.z_faces
-        reach = max(radius, zone_radius) if self.moving_sphere else zone_radius
+        # The Gaussian has no edge: its block reaches 5 of its radii (exp(-25) = 1e-11 is left out).
+        kernel_reach = zone_radius * (5.0 if self.shape == "gaussian" else 1.0)
+        reach = max(radius, kernel_reach) if self.moving_sphere else kernel_reach
         i1 = min(int(np.searchsorted(r_faces, reach, side="right")) + 1, self.grid.n_r)
-        bottom = -max(penetration, depth + zone_radius)
+        bottom = -max(penetration, depth + kernel_reach)
         j0 = max(int(np.searchsorted(z_faces, bottom, side="left")) - 2, 0)
         block_r, block_z = r_faces[:i1 + 1], z_faces[j0:]
         cover_function = sphere_cover if self.moving_sphere else disc_cover

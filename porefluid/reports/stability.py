@@ -161,9 +161,9 @@ class StabilityOutcome:
 
 
 # --------------------------------------------------------------------------- the grid
-def base_scenario(cells_per_diameter: int = 16) -> Scenario:
-    """The base scene with coarse numerics (``cells_per_diameter`` cells across D)."""
-    base = parse_scenario(MINIMAL_SCENARIO, "stability:base", BASE_OVERRIDES)
+def base_scenario(cells_per_diameter: int = 16, overrides=()) -> Scenario:
+    """The base scene with coarse numerics (``cells_per_diameter`` cells across D), and ``overrides``."""
+    base = parse_scenario(MINIMAL_SCENARIO, "stability:base", list(BASE_OVERRIDES) + list(overrides))
     return base.with_values(numerics={"cell_size": base.impactor.diameter / cells_per_diameter,
                                       "growth_factor": 1.2})
 
@@ -178,9 +178,12 @@ def _gas(pressure: float) -> dict:
             "ambient_pressure": pressure, "vapour_pressure": None}
 
 
-def design(cells_per_diameter: int = 16) -> list[StabilityScene]:
-    """The designed scene set: sweeps around the base, gases, corners and constant-speed scenes."""
-    base = base_scenario(cells_per_diameter)
+def design(cells_per_diameter: int = 16, overrides=()) -> list[StabilityScene]:
+    """The designed scene set: sweeps around the base, gases, corners and constant-speed scenes.
+
+    ``overrides`` (``section.key=value`` strings or pairs) apply to the base, so to every scene.
+    """
+    base = base_scenario(cells_per_diameter, overrides)
     C_base = resolve(base).numbers.compressibility_number
     chi_base = base.fluid.compressibility
     scenes = [StabilityScene("base", "base", base)]

@@ -99,6 +99,8 @@ def _graded_count(length: float, cell_size: float, core_size: float, growth_fact
         h = h * growth_factor if max_cell_size is None else min(h * growth_factor, max(max_cell_size, h))
         count += 1
         if h >= remaining or remaining - h < 0.5 * h * growth_factor:
+            if max_cell_size is not None and remaining > max(max_cell_size, core_size / n_core):
+                count += 1  # the cap holds for the last cells too: the remainder is split in two
             break
         remaining -= h
     return count

@@ -382,16 +382,28 @@ def scenario_digest(scenario: Scenario) -> str:
 
 
 # --------------------------------------------------------------------------- documentation
-def _default_text(key: Key) -> str:
+def _value_text(value) -> str:
+    if value is None:
+        return "none"
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return f"{value:.4g}"
+    return repr(value) if isinstance(value, str) else str(value)
+
+
+def _default_text(key: Key, dotted: str = "") -> str:
+    from ..physics.presets import PRESET_VALUES  # the presets give the [model] keys a scenario leaves out
+
+    section, _, name = dotted.partition(".")
+    if key.default is None and section == "model" and name in PRESET_VALUES["default"]:
+        default, paper = PRESET_VALUES["default"][name], PRESET_VALUES["paper"][name]
+        return f"preset: {_value_text(default)} (paper: {_value_text(paper)})"
     if key.default is REQUIRED:
         return "required"
     if key.default is None:
         return "derived"
-    if isinstance(key.default, bool):
-        return "true" if key.default else "false"
-    if isinstance(key.default, float):
-        return f"{key.default:g}"
-    return repr(key.default) if isinstance(key.default, str) else str(key.default)
+    return _value_text(key.default) if not isinstance(key.default, float) else f"{key.default:g}"
 
 
 def key_table() -> list[str]:
@@ -404,5 +416,5 @@ def key_table() -> list[str]:
             if key.unit and allowed.endswith(" " + key.unit):
                 allowed = allowed[: -len(key.unit) - 1]
             doc = key.doc.replace("|", "\\|")
-            lines.append(f"| `{dotted}` | {key.unit or ''} | {_default_text(key)} | {allowed} | {doc} |")
+            lines.append(f"| `{dotted}` | {key.unit or ''} | {_default_text(key, dotted)} | {allowed} | {doc} |")
     return lines

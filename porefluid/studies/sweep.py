@@ -41,7 +41,6 @@ import ctypes
 import dataclasses
 import glob
 import itertools
-import json
 import logging
 import math
 import multiprocessing

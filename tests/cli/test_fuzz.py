@@ -27,7 +27,6 @@ import time
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
-import pytest
 
 import porefluid.scenario.feasibility as feasibility
 from porefluid.cli import main

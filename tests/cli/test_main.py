@@ -68,8 +68,13 @@ def test_info_prints_the_dimensionless_numbers(capsys):
 def test_shape_factor_command_prints_the_normalisation(capsys):
     assert main(["shape-factor", "--cells", "8", "16"]) == 0
     printed = capsys.readouterr().out
-    assert "hemisphere: reference (continuum) N = 5.7343" in printed
-    assert "gaussian: reference (continuum) N = 7.0010" in printed
+    assert "hemisphere (extent 1 a): reference (continuum) N = 5.7343" in printed
+    assert "gaussian (extent 1 a): reference (continuum) N = 7.0010" in printed
+    assert main(["shape-factor", "--cells", "8", "--extent", "2.0802"]) == 0
+    printed = capsys.readouterr().out
+    assert "hemisphere (extent 2.0802 a): reference (continuum) N = 2.3460" in printed
+    assert "gaussian (extent 2.0802 a): reference (continuum) N = not tabulated" in printed
+    assert main(["shape-factor", "--extent", "0.1"]) == 2
 
 
 def test_plot_writes_a_png(tmp_path, capsys):

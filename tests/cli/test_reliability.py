@@ -248,12 +248,17 @@ def test_shape_factor_cells_out_of_range(cells, capsys):
 
 
 def test_info_reports_where_darcy_holds(capsys):
-    assert main(["info", str(DENSE)]) == 0
+    # The paper's law (alpha = 2.5): q = alpha |dphi| V = 0.112 m/s, Darcy holds.
+    assert main(["info", str(DENSE), "--set", 'model.preset="paper"']) == 0
     printed = capsys.readouterr().out
     rows = {line.split("  ")[1].strip(): line.split()[-1] for line in printed.splitlines()[1:] if "  " in line.strip()}
     assert rows["particle Reynolds Re_p = rho_f q d / eta"] == "18.98"
     assert rows["Forchheimer (1.75/150) Re_p / phi0"] == "0.3665"
     assert "warning" not in printed
+    # The default model (alpha = 7.4): the estimate q = 0.33 m/s puts the Forchheimer number just above 1.
+    assert main(["info", str(DENSE)]) == 0
+    printed = capsys.readouterr().out
+    assert "56.17" in printed and "1.085  (> 1: Darcy's law fails)" in printed
     assert main(["info", str(DENSE), "--set", "impactor.speed=50"]) == 0
     assert "warning: Darcy's law fails" in capsys.readouterr().out
 

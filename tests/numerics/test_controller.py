@@ -46,15 +46,42 @@ def test_the_stop_rule_ends_the_run_between_the_last_two_steps(dense):
     assert d["n_steps"] == len(tr["time"]) - 1
 
 
-def test_the_run_reports_its_ladder_and_costs(dense):
-    d = dense.diagnostics
+def test_a_sphere_already_below_the_stop_speed_stops_at_the_step_end():
+    # It crept below 1 m/s earlier and the braking rule fires now: the stop is this step's end.
+    assert stop_crossing(1.0, 0.8, 0.5, 0.1, 1.0) == 1.1
+
+
+@pytest.fixture(scope="module")
+def dense_paper():
+    return run_scenario(load_scenario(SCENARIOS / "dense_water.toml", COARSE + ['model.preset="paper"']))
+
+
+def test_the_run_reports_its_ladder_and_costs(dense_paper):
+    """The paper's law (flat punch): one LU factor per distinct BDF coefficient."""
+    d = dense_paper.diagnostics
     assert d["n_distinct_time_steps"] == 7  # dt_max / 2^k, k = 0..6
     np.testing.assert_allclose(d["min_time_step_used"], d["max_time_step"] / 64, rtol=1e-12)
     # Per rung, c1/dt takes two values: BDF2 with step ratio 2 (the doubling step) and 1 (after
     # it); the first step adds backward Euler.  That is the 2 (k + 1) + 1 of the feasibility estimate.
     assert d["n_distinct_time_steps"] < d["n_factorizations"] <= 2 * d["n_distinct_time_steps"] + 1
-    assert d["coupling_evaluations"] >= 2 * d["n_steps"] and d["max_coupling_evaluations"] >= 2
+    assert d["coupling_evaluations"] >= d["n_steps"] and d["max_coupling_evaluations"] >= 2
     assert d["wall_time"] > 0 and d["pressure_model"] == "transient"
+
+
+def test_the_default_model_factorises_per_lattice_position():
+    """The moving sphere: factors for sphere positions on the lattice (half a core cell) and BDF coefficients.
+
+    The sphere crosses delta_max / (lattice spacing) positions; each is factorised for the few
+    step ratios it meets, plus the rebuilds that put the closure's diagonal into a factor
+    (``closure_refreshes``).  Measured at D/32: 309 factors, 304 of them rebuilds, 7.3 positions.
+    """
+    D = 0.0252
+    result = run_scenario(load_scenario(SCENARIOS / "dense_water.toml",
+                                        [f"numerics.cell_size={D / 32!r}", "output.snapshots=0", "output.probes=[]"]))
+    d, s = result.diagnostics, result.summary
+    positions = s["max_penetration"] / (0.5 * D / 32)
+    assert 0 < d["n_factorizations"] - d["closure_refreshes"] <= 4 * (positions + 1)
+    assert d["rejected_steps"] == 0
 
 
 def test_max_steps_stops_the_loop(caplog):

@@ -179,3 +179,32 @@ def test_peak_pressure_sign_flips_at_the_critical_packing(diameter, speed):
     # Linear in dphi at fixed kinematics: equal and opposite, up to the storage
     # chi (1 - phi0), which differs by 2 % between the two beds and enters at O(C).
     np.testing.assert_allclose(peaks[0.575]["peak_pressure"], -peaks[0.595]["peak_pressure"], rtol=1e-4)
+
+
+@pytest.fixture(scope="module")
+def dense_default_ladder(dense_default):
+    """dense_water, default model, at D/24, D/48 and (the fixture above) D/96."""
+    runs = {n: run_scenario(load_scenario(SCENARIOS / "dense_water.toml",
+                                          ["output.probes=[]", f"numerics.cell_size={0.0252 / n!r}"])).summary
+            for n in (24, 48)}
+    runs[96] = dense_default.summary
+    return runs
+
+
+def test_default_model_converges_with_the_grid(dense_default_ladder):
+    """The moving sphere's cut operator converges: errors fall by 2.9-4 per halving of the cells.
+
+    Measured (D/24, D/48, D/96): max_penetration 2.8360, 2.9005, 2.9166 mm (ratio of
+    successive differences 4.0: second order), stop time 2.8429, 2.8696, 2.8789 ms
+    (2.9), peak contact pressure -24.58, -18.75, -17.01 kPa (3.4; the grid-scale ripple
+    of an extremum).  Richardson at the observed order puts D/96 within 0.2 % of the
+    limit on the penetration and the stop time, 4 % on the peak contact pressure.  A
+    zeroth-order error (a cover or a face fraction off by a cell) gives ratios near 1.
+    """
+    runs = dense_default_ladder
+    for key, tolerance in (("max_penetration", 0.01), ("stop_time", 0.01), ("peak_contact_pressure", 0.08)):
+        coarse, medium, fine = (runs[n][key] for n in (24, 48, 96))
+        ratio = (medium - coarse) / (fine - medium)
+        assert ratio > 2.0, (key, coarse, medium, fine)
+        limit = fine + (fine - medium) / (ratio - 1.0)
+        assert abs(fine / limit - 1.0) < tolerance, (key, fine, limit)

@@ -15,7 +15,7 @@ from tests.paths import SCENARIOS
 
 COARSE = ["numerics.cell_size=0.0008", "numerics.growth_factor=1.2", "output.snapshots=0", "output.probes=[]",
           "output.end_time=0.0025", "output.stop_speed_fraction=0.0",
-          "model.gravity=false", "model.drag=false", "model.lithostatic_stress=false"]
+          'model.preset="paper"']
 #: Step ladders in the asymptotic range of each scheme (BDF2's first halving
 #: from 16 us gains only a factor 2: the early contact is not yet resolved).
 STEPS = {1: (16e-6, 8e-6, 4e-6, 2e-6), 2: (8e-6, 4e-6, 2e-6, 1e-6)}

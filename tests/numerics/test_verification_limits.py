@@ -50,8 +50,13 @@ def graded_grid():
     return build_grid(0.09, 0.095, CELL, 0.03, 1.08)
 
 
+#: These limits are the paper's law's (flat punch, packing frozen unless a test evolves it, phi_eq = phi_c);
+#: the default model's own limits are checked in tests/numerics/test_moving_sphere_limits.py.
+PAPER = ['model.preset="paper"']
+
+
 def run_scene(name, overrides, **kwargs):
-    solver = Simulation(load_scenario(SCENARIOS / f"{name}.toml", overrides))
+    solver = Simulation(load_scenario(SCENARIOS / f"{name}.toml", PAPER + list(overrides)))
     recorder = FieldRecorder()
     result = solver.run(trackers=[recorder], **kwargs)
     return solver, result, recorder

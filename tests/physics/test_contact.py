@@ -41,7 +41,8 @@ def test_dilatancy_raises_the_friction_angle():
     beta = dilatant_friction_angle(math.radians(25.0), 2.5, 0.019)
     np.testing.assert_allclose(math.tan(beta), math.tan(math.radians(25.0)) + 0.0475, rtol=1e-14)
     np.testing.assert_allclose(2.5 * bearing_capacity_factor(beta), 33.70, rtol=2e-4)
-    assert dilatant_friction_angle(math.radians(25.0), 2.5, -0.025) < math.radians(25.0)  # loose: less friction
+    # Loose: no peak, the critical-state friction (Bolton 1986: the dilatancy index is 0 below phi_c).
+    assert dilatant_friction_angle(math.radians(25.0), 2.5, -0.025) == math.radians(25.0)
 
 
 LAW = ContactLaw(bearing_factor=12.0, lithostatic_gradient=8888.0, drag_coefficient=0.5, mixture_density=1906.0)

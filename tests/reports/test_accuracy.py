@@ -61,7 +61,9 @@ def quick_accuracy(tmp_path_factory):
     from porefluid.scenario import load_scenario
 
     out = tmp_path_factory.mktemp("accuracy")
-    scenes = [load_scenario(SCENARIOS / name) for name in
+    # The paper's law (flat punch), whose numerics these tolerances were measured on; the default
+    # model's grid convergence is checked in tests/numerics/test_impact_physics.py.
+    scenes = [load_scenario(SCENARIOS / name, ['model.preset="paper"']) for name in
               ("dense_water.toml", "glass170_air.toml", "powder50_air_vacuum.toml")]
     report = accuracy.accuracy_report(*scenes, plan=accuracy.QUICK_PLAN)
     paths = accuracy.write_outputs(report, out)

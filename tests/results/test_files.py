@@ -74,8 +74,9 @@ def test_round_trip(dense_result):
 
 
 def test_prescribed_motion_stores_no_dynamics_and_no_packing(tmp_path):
+    """The paper's law (frozen packing), the motion prescribed: no acceleration, probes or packing field."""
     scenario = load_scenario(SCENARIOS / "dense_water.toml", QUICK + ["impactor.motion=constant_speed",
-                                                                     "output.probes=[]"])
+                                                                     "output.probes=[]", 'model.preset="paper"'])
     path = write_result(tmp_path / "c.h5", Simulation(scenario).run())
     with h5py.File(path, "r") as f:
         assert "impactor/acceleration" not in f

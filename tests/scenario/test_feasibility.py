@@ -47,7 +47,8 @@ def test_shipped_scenes_are_feasible(scenario_dir):
         D = scenario.impactor.diameter
         cell = num.cell_size if num.cell_size is not None else D / 96
         core = num.core_size if num.core_size is not None else 0.75 * D
-        grid = build_grid(scenario.domain.radius, scenario.domain.depth, cell, core, num.growth_factor)
+        # The default model keeps vertical cells of at most D/32 down to the bottom (the sinking sphere's path).
+        grid = build_grid(scenario.domain.radius, scenario.domain.depth, cell, core, num.growth_factor, D / 32)
         assert (e.n_r, e.n_z) == (grid.n_r, grid.n_z), path.name
         # At least the end time over the largest step, plus a ramp of a few dozen steps.
         assert e.end_time / e.max_time_step <= e.estimated_steps <= e.end_time / e.max_time_step + 30, path.name
@@ -56,9 +57,14 @@ def test_shipped_scenes_are_feasible(scenario_dir):
 def test_cell_count_matches_the_grid(dense):
     for cell in (dense.impactor.diameter / 24, 0.0013):
         scene = dense.with_values(numerics={"cell_size": cell, "growth_factor": 1.15})
+        D = scene.impactor.diameter
         e = estimate(scene)
-        grid = build_grid(scene.domain.radius, scene.domain.depth, cell, 0.75 * scene.impactor.diameter, 1.15)
+        grid = build_grid(scene.domain.radius, scene.domain.depth, cell, 0.75 * D, 1.15, D / 32)
         assert (e.n_r, e.n_z, e.n_cells) == (grid.n_r, grid.n_z, grid.n_cells)
+        # The paper's flat punch has no path cells.
+        paper = estimate(scene.with_values(model={"preset": "paper"}))
+        grid = build_grid(scene.domain.radius, scene.domain.depth, cell, 0.75 * D, 1.15)
+        assert (paper.n_r, paper.n_z) == (grid.n_r, grid.n_z) and paper.n_z < e.n_z
 
 
 def test_step_estimate_is_end_time_over_time_step(dense):
@@ -90,9 +96,9 @@ def test_memory_limit_names_cell_size(dense):
     error = _reason(dense, memory_limit=2 ** 20)
     assert error.key == "numerics.cell_size"
     assert "GiB" in str(error) and "LU factors" in str(error)
-    # The estimate of the default grid: 12.5k cells, 15 factors, a few hundred MiB.
+    # The estimate of the default grid: 112 x 174 = 19.5k cells (path cells below the core), a few hundred MiB.
     e = estimate(dense)
-    assert e.n_cells == 12544
+    assert e.n_cells == 112 * 174
     assert 2 ** 27 < e.estimated_memory < 2 ** 30
 
 
@@ -145,6 +151,7 @@ def test_impacts_past_the_grains_sound_speed_are_refused(dense):
 
 
 def test_darcy_validity_numbers_of_the_paper_scene(dense):
+    dense = dense.with_values(model={"preset": "paper"})
     numbers = resolve(dense).numbers
     q = 2.5 * 0.019 * 2.35  # alpha |dphi| V
     np.testing.assert_allclose(numbers.darcy_flux, q, rtol=1e-12)
@@ -162,13 +169,24 @@ def test_darcy_failure_is_flagged_and_recorded(dense):
     assert resolve(fast).numbers.forchheimer_number > MAX_FORCHHEIMER_NUMBER
 
 
-def test_no_shipped_scene_is_flagged(scenario_dir):
+#: The water scenes whose estimated pore flow alpha |dphi| V, with the default model's alpha = 7.4, puts the
+#: Forchheimer number above 1 (dense_water 1.08); with the paper's alpha = 2.5 none is flagged.
+FORCHHEIMER_FLAGGED = {"beads500_water.toml", "dense_water.toml", "glass170_water.toml", "loose_water.toml"}
+
+
+def test_only_the_forchheimer_estimate_flags_shipped_scenes(scenario_dir):
     for path in sorted(scenario_dir.glob("*.toml")):
-        assert validity_warnings(load_scenario(path)) == (), path.name
+        warnings = validity_warnings(load_scenario(path))
+        if path.name in FORCHHEIMER_FLAGGED:
+            assert len(warnings) == 1 and "Forchheimer number" in warnings[0], path.name
+        else:
+            assert warnings == (), path.name
+        assert validity_warnings(load_scenario(path, ['model.preset="paper"'])) == (), path.name
 
 
 def test_an_unresolved_contact_radius_and_a_short_run_are_flagged(dense):
     D = dense.impactor.diameter
+    dense = dense.with_values(model={"preset": "paper"})  # no Forchheimer warning in the way
     coarse = dense.with_values(numerics={"cell_size": D / 8})  # D/2 spans 4 cells: runs; a_max = 8.2 mm spans 2.6
     (warning,) = validity_warnings(coarse)
     assert warning.startswith("numerics.cell_size") and "under-resolved" in warning

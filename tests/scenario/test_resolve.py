@@ -19,6 +19,9 @@ def scene(*overrides):
     return resolve(parse_scenario(MINIMAL_SCENARIO, "minimal.toml", overrides))
 
 
+PAPER = 'model.preset="paper"'
+
+
 # --------------------------------------------------------------------------- the 'auto' pressure model
 @pytest.fixture
 def auto():
@@ -58,7 +61,7 @@ def test_auto_on_the_shipped_water_scene():
 
 # --------------------------------------------------------------------------- the medium
 def test_medium_of_the_minimal_liquid_scene():
-    m = scene().medium
+    m = scene(PAPER).medium
     # No permeability given: Carman-Kozeni (1 - 0.604)^3 (170e-6)^2 / (180 0.604^2) = 2.7330e-11 m^2.
     np.testing.assert_allclose(m.permeability, 2.7330e-11, rtol=1e-4)
     assert m.compressibility == 4.5e-10 and not m.is_gas
@@ -66,6 +69,10 @@ def test_medium_of_the_minimal_liquid_scene():
     assert m.bearing_factor == m.critical_bearing_factor == 12.0
     # A vapour pressure is never above the ambient one (a bed under a near vacuum boils at once).
     low = scene("fluid.ambient_pressure=2000.0").medium
+    # The default preset: A(beta) with beta0 = 25 degrees and its alpha (7.4): tan(beta) = 0.4663 + 7.4 * 0.019.
+    default = scene().medium
+    np.testing.assert_allclose(default.bearing_factor, prandtl(math.atan(math.tan(math.radians(25.0)) + 7.4 * 0.019)),
+                               rtol=1e-12)
     assert low.vapour_pressure == 2000.0
 
 
@@ -81,32 +88,30 @@ def prandtl(beta):
 
 
 def test_friction_angle_gives_the_methods_bearing_factor():
-    m = scene("model.friction_angle=25.0").medium
+    m = scene(PAPER, "model.friction_angle=25.0").medium
     beta0 = math.radians(25.0)
     beta = math.atan(math.tan(beta0) + 2.5 * 0.019)  # tan(beta) = tan(beta0) + alpha dphi
     np.testing.assert_allclose(m.critical_bearing_factor, prandtl(beta0), rtol=1e-12)  # 10.66
     np.testing.assert_allclose(m.bearing_factor, prandtl(beta), rtol=1e-12)            # 13.48
     # lambda is built on A0 (Methods), so the numbers see A0 alpha = 26.7, not A alpha = 33.7.
-    n = scene("model.friction_angle=25.0", "grains.permeability=3e-11").numbers
+    n = scene(PAPER, "model.friction_angle=25.0", "grains.permeability=3e-11").numbers
     np.testing.assert_allclose(n.impact_parameter, 6 * prandtl(beta0) * 2.5 * 1e-3 * D / (RHO_S * 3e-11 * V),
                                rtol=1e-12)
 
 
 def test_friction_angle_of_a_loose_bed():
-    # Loose (dphi = -0.025): dilatancy lowers the friction, A(beta) < A0.
-    loose = scene("model.friction_angle=25.0", "grains.packing_fraction=0.56").medium
-    beta = math.atan(math.tan(math.radians(25.0)) - 2.5 * 0.025)
-    np.testing.assert_allclose(loose.bearing_factor, prandtl(beta), rtol=1e-12)
-    assert loose.bearing_factor < loose.critical_bearing_factor
-    # tan(beta0) + alpha dphi <= 0 (1 degree: 0.0175 - 0.0625): no friction left, no bearing at all.
-    liquefied = scene("model.friction_angle=1.0", "grains.packing_fraction=0.56").medium
-    assert liquefied.bearing_factor == 0.0
-    np.testing.assert_allclose(liquefied.critical_bearing_factor, prandtl(math.radians(1.0)), rtol=1e-12)
+    """Loose (dphi = -0.025): no peak friction, A(beta0) (Bolton 1986; the friction is never below beta0)."""
+    loose = scene(PAPER, "model.friction_angle=25.0", "grains.packing_fraction=0.56").medium
+    np.testing.assert_allclose(loose.bearing_factor, prandtl(math.radians(25.0)), rtol=1e-12)
+    assert loose.bearing_factor == loose.critical_bearing_factor
+    # However loose and however small beta0, the bearing stays A(beta0) > 0.
+    weak = scene(PAPER, "model.friction_angle=1.0", "grains.packing_fraction=0.50").medium
+    np.testing.assert_allclose(weak.bearing_factor, prandtl(math.radians(1.0)), rtol=1e-12)
 
 
 # --------------------------------------------------------------------------- numerical defaults
 def test_default_numerics_of_a_dense_coupled_scene():
-    s = scene("grains.permeability=3e-11")
+    s = scene(PAPER, "grains.permeability=3e-11")
     lam = 6 * 30.0 * 1e-3 * D / (RHO_S * 3e-11 * V)
     t_m = D / V * (lam * 0.019) ** -0.4  # 0.9036 ms
     num = s.numerics

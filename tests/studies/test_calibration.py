@@ -5,9 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from porefluid.cli.main import main
 from porefluid.physics.constants import STANDARD_GRAVITY
-from porefluid.physics.presets import PRESET_VALUES
 from porefluid.physics.reduced import solve_refined_model
 from porefluid.studies import calibration
 
@@ -79,22 +77,3 @@ def test_each_fit_recovers_a_known_optimum(monkeypatch):
     alpha = calibration.fit_dilatancy_constant(16, rounds=3)
     np.testing.assert_allclose(alpha.value, 5.5, rtol=1e-9)
     assert set(alpha.residuals) == {"max_penetration", "stop_time", "max_deceleration"}
-
-
-def test_the_command_prints_the_constants_and_their_residuals(monkeypatch, capsys):
-    def fake(scenarios, workers=None):
-        scenarios = list(scenarios)
-        if scenarios[0].name.startswith("dry"):
-            return _synthetic_runs(3.0, -0.4, "drag")(scenarios)
-        return _synthetic_runs(6.0, -0.3, "alpha")(scenarios)
-    monkeypatch.setattr(calibration, "run_all", fake)
-    assert main(["calibrate", "--quick", "-j", "1"]) == 0
-    out = capsys.readouterr().out
-    assert "drag_coefficient = 3 " in out and "dilatancy_constant = 6 " in out
-    assert "Uehara et al., PRL 90, 194301" in out and "Fig. 3 and Methods" in out
-    assert "steel 25.4 mm at 4.4 m/s" in out and "+0.0%" in out
-    assert main(["calibrate", "--predictions", "-j", "1"]) == 0
-    out = capsys.readouterr().out
-    # The predictions use the shipped C_d; with the fake law at best 3.0 their residuals are (C_d / 3)^-0.4 - 1.
-    expected = 100 * ((PRESET_VALUES["default"]["drag_coefficient"] / 3.0) ** -0.4 - 1)
-    assert f"{expected:+6.1f} %" in out and "nylon 38.1 mm at 2.5 m/s" in out

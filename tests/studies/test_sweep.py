@@ -170,10 +170,12 @@ def test_ctrl_c_keeps_finished_results_and_the_rerun_resumes(tmp_path, scenario_
 
     path = tmp_path / "ctrl_c.toml"
     out = tmp_path / "out"
+    # Two quick scenes, then two slow ones (the paper's law, 3 mm then 0.4 mm cells): with two workers
+    # the first result appears while the slow ones still run, whatever the machine's load.
     path.write_text(
         f'base = "{(scenario_dir / "dense_water.toml").as_posix()}"\noutput = "{out.as_posix()}"\n'
-        '[set]\n"numerics.cell_size" = 0.0004\n'
-        '[vary]\n"impactor.speed" = [1.0, 1.2, 1.4, 1.6, 1.8, 2.0, 2.2, 2.4]\n', encoding="utf-8")
+        '[set]\n"model.preset" = "paper"\n'
+        '[vary]\n"numerics.cell_size" = [0.003, 0.0029, 0.0004, 0.00039]\n', encoding="utf-8")
     process = subprocess.Popen([sys.executable, "-m", "porefluid", "sweep", str(path), "-j", "2"],
                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                                start_new_session=True)
@@ -185,10 +187,10 @@ def test_ctrl_c_keeps_finished_results_and_the_rerun_resumes(tmp_path, scenario_
     assert process.returncode == 130, text
     assert "run the same command to resume" in text
     finished = sorted(out.glob("*.h5"))
-    assert 1 <= len(finished) < 8, text
+    assert 1 <= len(finished) < 4, text
     assert all(is_complete_result(f) for f in finished)
     assert list(out.glob("*.partial")) == []
     # The rerun runs only what is missing.
     outcomes = run_sweep(load_sweep(path), max_workers=2)
     assert sum(o.status == "skipped" for o in outcomes) == len(finished)
-    assert sum(o.status == "done" for o in outcomes) == 8 - len(finished)
+    assert sum(o.status == "done" for o in outcomes) == 4 - len(finished)

@@ -1,0 +1,89 @@
+"""Limits of the default model (the moving sphere cut out of the operator, the dilatancy closure).
+
+* C -> infinity, undrained: the packing update is the source, so chi (1 - phi0) P = ln(phi / phi0)
+  in every bed cell at every step, with the sphere moving through the grid;
+* C -> 0: the full transient solver against its quasi-static form;
+* the contact normalisation with the extended sheared zone: at small penetration the
+  contact-averaged pressure is the paper's scale -(eta/kappa) alpha dphi U a.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from porefluid.numerics import Simulation
+from porefluid.scenario import load_scenario
+from tests.numerics.verification_helpers import FieldRecorder
+from tests.paths import SCENARIOS
+
+
+def run_scene(name, overrides):
+    solver = Simulation(load_scenario(SCENARIOS / f"{name}.toml", list(overrides)))
+    recorder = FieldRecorder()
+    result = solver.run(trackers=[recorder])
+    return solver, result, recorder
+
+
+GAS_STATE = ["impactor.motion=constant_speed", "numerics.cell_size=0.0011", "fluid.ambient_pressure=1e-3",
+             "output.snapshots=5", "numerics.pressure_model=undrained"]
+
+
+@pytest.fixture(scope="module")
+def undrained_gas():
+    """glass170_air at P0 = 1 mPa (C = 2.8e7), default model, the sphere pushed at 3 m/s to delta = 0.4 D."""
+    return run_scene("glass170_air", GAS_STATE + [f"output.end_time={0.4 * 0.0165 / 3.0!r}"])
+
+
+def test_undrained_gas_state_law_holds_with_the_moving_sphere(undrained_gas):
+    """chi (1 - phi0) P = ln(phi / phi0) in every cell the sphere does not cover, at every step."""
+    solver, result, recorder = undrained_gas
+    medium = solver.scene.medium
+    pressure, packing = np.array(recorder.pressure), np.array(recorder.packing)
+    law = np.log(packing / medium.packing_fraction) / medium.storage_coefficient
+    scale = abs(medium.packing_excess / (medium.compressibility * medium.packing_fraction
+                                         * (1 - medium.packing_fraction)))
+    covered = np.array([solver.problem.geometry(d).cover.cells.ravel() >= 1.0
+                        for d in result.trajectory["penetration"]])
+    assert covered.shape == pressure.shape
+    bed = ~covered
+    # Solved iteratively (closure_tolerance 1e-7 on P): measured 2e-9 of the gas-state scale.
+    np.testing.assert_allclose(pressure[bed], law[bed], rtol=0, atol=1e-6 * scale)
+    assert np.count_nonzero(pressure) > 100 and np.abs(pressure).max() > 0.5 * scale
+
+
+def test_transient_solver_at_tiny_compressibility_is_quasi_static():
+    """dense_water, chi = 1e-13 1/Pa (C ~ 2e-7), constant speed: transient and quasi-static agree to ~C."""
+    common = ["impactor.motion=constant_speed", "numerics.cell_size=0.0011", "fluid.compressibility=1e-13",
+              "output.end_time=0.003", "output.snapshots=5", "output.probes=[]"]
+    runs = {model: run_scene("dense_water", common + [f"numerics.pressure_model={model}"])[1]
+            for model in ("quasi_static", "transient")}
+    quasi, transient = (runs[m].trajectory["contact_pressure"][1:] for m in ("quasi_static", "transient"))
+    # Measured 3e-7: the storage term is ~ C relative to the flux, and the closure's tolerance 1e-7.
+    np.testing.assert_allclose(transient, quasi, rtol=1e-5)
+
+
+def test_contact_pressure_is_the_paper_scale_at_small_penetration():
+    """Packing frozen, quasi-static, constant speed, delta <= 0.1 D: P_c / (-(eta/kappa) alpha dphi U a) ~ 1.
+
+    N = 2.3460 for the zone of radius 2.08 a is normalised on the flat punch; the moving
+    sphere's curved, impermeable cap departs from it at O(delta/D).  Measured at D/64: 0.97-1.04
+    up to delta = 0.05 D, 0.93 at 0.1 D.  (With the packing
+    evolving the ratio falls from 0.46 to 0.21 over the same run: the sheared grains
+    dilate to phi_c, which is the default model's physics, not a normalisation.)
+    """
+    D, V = 0.0252, 2.35
+    solver, result, _ = run_scene("dense_water", [
+        "impactor.motion=constant_speed", f"numerics.cell_size={D / 64!r}", "numerics.pressure_model=quasi_static",
+        "model.packing_evolution=false",
+        "output.snapshots=0", "output.probes=[]", f"output.end_time={0.1 * D / V!r}"])
+    m, tr = solver.scene.medium, result.trajectory
+    paper = -(m.viscosity / m.permeability) * m.dilatancy_constant * m.packing_excess * tr["velocity"] * tr[
+        "contact_radius"]
+    resolved = tr["contact_radius"] >= 8 * solver.scene.numerics.cell_size
+    assert resolved.sum() > 10
+    ratio = tr["contact_pressure"][resolved] / paper[resolved]
+    shallow = tr["penetration"][resolved] <= 0.05 * D
+    # Measured at D/64: 0.97-1.04 up to delta = 0.05 D, falling to 0.93 at 0.1 D.
+    assert shallow.sum() > 5 and np.all(np.abs(ratio[shallow] - 1.0) < 0.05), ratio[shallow]
+    assert np.all(np.abs(ratio - 1.0) < 0.09), (ratio.min(), ratio.max())
