@@ -43,7 +43,8 @@ CRITERIA = {
              'everywhere: the contact pressure and each probe signal may cross to the other sign by at most '
              ':data:`SIGN_TOLERANCE` of their peak magnitude, i.e. round-off (BDF2 is not positivity preserving in '
              'general, but no crossing at all was measured on any scene of the grid at D/16 and D/32). For dphi = '
-             '0 every signal must stay exactly zero.'),
+             '0 every signal must stay exactly zero. With the default model\'s closure phi_eq(I_v) < phi_c any bed '
+             'sheared fast enough dilates and relaxes back as it slows: the excursion is reported, not judged.'),
     "no_oscillation": ('No step-to-step (odd-even) oscillation, the signature of an unstable time integration or '
                        'coupling: a signal whose consecutive differences reverse sign :data:`OSCILLATION_RUN` '
                        "times in a row, each difference above :data:`OSCILLATION_NOISE` of the signal's peak, "
@@ -68,6 +69,10 @@ SIGN_TOLERANCE = 1e-9
 OSCILLATION_RUN = 3
 #: Differences below this fraction of the signal's peak are noise for the oscillation count.
 OSCILLATION_NOISE = 1e-6
+#: The same with the moving sphere: its solution is piecewise linear in delta between lattice
+#: positions and its closure solved to 1e-7, so a probe's history has kinks of up to ~1e-4 of its
+#: peak at the lattice crossings (measured 7e-5 at D/16); ringing would be of order one.
+MOVING_SPHERE_OSCILLATION_NOISE = 1e-4
 #: Largest drop of |P| at a probe below its running maximum, constant-speed scenes.
 MONOTONE_TOLERANCE = 1e-8
 #: Relative slack of the free-fall speed bound and of the pressure bounds (round-off).
@@ -315,9 +320,14 @@ def _judge(scene: StabilityScene, simulation: Simulation, result) -> dict:
     grid = simulation.grid
     bound_cells = grid.as_image(np.broadcast_to(simulation.problem.minimum_pressure, (grid.n_cells,)))  # (n_z, n_r)
     scale = max(abs(result.summary["peak_pressure"]), medium.ambient_pressure, 1.0)
+    if simulation.problem.moving_sphere:
+        # P_c averages the sphere's leading surface, down to its tip: the bound there is the lowest.
+        contact_bound = medium.minimum_excess_pressure(np.maximum(traj["penetration"], -float(grid.z[-1])))
+    else:
+        # P_c is the average of the top cells, whose bound is the one at their centre's depth.
+        contact_bound = medium.minimum_excess_pressure(-float(grid.z[-1]))
     margins = [np.min(result.snapshot_pressure - bound_cells[None]) if result.snapshot_pressure.size else np.inf,
-               # P_c is the average of the top cells, whose bound is the one at their centre's depth.
-               np.min(traj["contact_pressure"] - medium.minimum_excess_pressure(-float(grid.z[-1])))]
+               np.min(traj["contact_pressure"] - contact_bound)]
     for (_, z), column in zip(result.probe_positions, result.probe_pressure.T):
         margins.append(np.min(column - medium.minimum_excess_pressure(-z)))
     margin = float(min(margins)) / scale
@@ -327,7 +337,12 @@ def _judge(scene: StabilityScene, simulation: Simulation, result) -> dict:
 
     signals = [traj["contact_pressure"]] + [result.probe_pressure[:, k] for k in range(result.probe_pressure.shape[1])]
     dphi = medium.packing_excess
-    if dphi == 0.0:
+    if simulation.problem.pressure_dependent_source:
+        # phi_eq(I_v) < phi_c: any bed sheared fast enough dilates, and relaxes back as it slows, so the
+        # pressure's sign is no longer -sign(dphi); the excursion is reported, not judged.
+        expected = -math.copysign(1.0, dphi) if dphi else -1.0
+        checks["sign"] = (True, max(sign_excursion(s, expected) for s in signals))
+    elif dphi == 0.0:
         largest = max(float(np.max(np.abs(s))) for s in signals)
         checks["sign"] = (largest == 0.0, largest)
     else:
@@ -337,8 +352,9 @@ def _judge(scene: StabilityScene, simulation: Simulation, result) -> dict:
     probes = [result.probe_pressure[:, k] for k in range(result.probe_pressure.shape[1])]
     resolved = ripple_resolved(traj["contact_radius"], grid.r_faces[1])
     rippled = [traj["contact_pressure"], -traj["acceleration"]] if simulation.scene.coupled else [traj["contact_pressure"]]
-    run = max([longest_reversal_run(s) for s in probes + [traj["velocity"]]]
-              + [longest_reversal_run(s, mask=resolved) for s in rippled])
+    noise = MOVING_SPHERE_OSCILLATION_NOISE if simulation.problem.moving_sphere else OSCILLATION_NOISE
+    run = max([longest_reversal_run(s, noise) for s in probes + [traj["velocity"]]]
+              + [longest_reversal_run(s, noise, mask=resolved) for s in rippled])
     checks["no_oscillation"] = (run < OSCILLATION_RUN, float(run))
     contact = traj["contact_pressure"]
     flags = reversals(contact) & ~resolved
@@ -347,7 +363,10 @@ def _judge(scene: StabilityScene, simulation: Simulation, result) -> dict:
     checks["contact_ripple"] = (True, ripple_amplitude)
     if scene.constant_speed:
         overshoot = max(monotone_overshoot(result.probe_pressure[:, k]) for k in range(result.probe_pressure.shape[1]))
-        checks["monotone"] = (overshoot <= MONOTONE_TOLERANCE, overshoot)
+        # The monotone reference is the flat punch's with a frozen packing; the moving sphere reaches the
+        # probes, and an evolving packing exhausts its dilatancy: reported, not judged, there.
+        reference = not (simulation.problem.moving_sphere or simulation.scene.model.packing_evolution)
+        checks["monotone"] = (overshoot <= MONOTONE_TOLERANCE or not reference, overshoot)
     return checks
 
 

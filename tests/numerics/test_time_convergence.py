@@ -43,3 +43,28 @@ def test_observed_order_in_time(reference, order, expected, ceiling):
     # Absolute ceiling at the coarsest step (delta ~ 3.07 mm): BE 1.5e-5 m at 16 us, BDF2 3.6e-8 m at 8 us.
     assert errors[0] < ceiling
     assert np.all(np.diff(errors) < 0)
+
+
+DEFAULT_MODEL = ["numerics.cell_size=0.00105", "numerics.growth_factor=1.2", "output.snapshots=0", "output.probes=[]",
+                 "output.end_time=0.0025", "output.stop_speed_fraction=0.0",
+                 "numerics.closure_tolerance=1e-11", "numerics.coupling_tolerance=1e-11"]
+
+
+def test_the_default_models_coupled_step_is_second_order_in_time():
+    """The moving sphere and the closure, BDF2, D/24, tolerances tightened to 1e-11.
+
+    Measured against 0.5 us: errors 5.0e-8, 2.4e-9, 2.2e-9 m at 8, 4, 2 us; backward Euler
+    1.1e-5, 5.3e-6, 2.6e-6 (order 1.02).  BDF2 falls faster than second order from 8 to 4 us,
+    then meets a floor of ~2e-9 m (1e-6 of the depth): where the contact passes from the exact
+    operator to the lattice (8 cells across a) depends on where the steps fall.  Against
+    1 us here: the halving from 8 to 4 us must gain at least the factor 4 of second order,
+    and 4 us must be within 1e-8 m.
+    """
+    def penetration(time_step):
+        scenario = load_scenario(SCENARIOS / "dense_water.toml", DEFAULT_MODEL + [f"numerics.time_step={time_step}"])
+        return run_scenario(scenario).trajectory["penetration"][-1]
+
+    reference = penetration(1e-6)
+    coarse, fine = (abs(penetration(dt) - reference) for dt in (8e-6, 4e-6))
+    assert coarse / fine > 4.0, (coarse, fine)
+    assert fine < 1e-8 and coarse < 2e-7

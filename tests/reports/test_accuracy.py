@@ -61,10 +61,13 @@ def quick_accuracy(tmp_path_factory):
     from porefluid.scenario import load_scenario
 
     out = tmp_path_factory.mktemp("accuracy")
-    # The paper's law (flat punch), whose numerics these tolerances were measured on; the default
-    # model's grid convergence is checked in tests/numerics/test_impact_physics.py.
-    scenes = [load_scenario(SCENARIOS / name, ['model.preset="paper"']) for name in
-              ("dense_water.toml", "glass170_air.toml", "powder50_air_vacuum.toml")]
+    # The flat punch with the paper's law plus the sphere's weight and the overburden (porefluid 0.2's
+    # model, each scene with the switches its file had then), whose numerics these tolerances were
+    # measured on; the default model's grid and time convergence are checked in tests/numerics.
+    flat_punch = ['model.preset="paper"', "model.gravity=true", "model.lithostatic_stress=true"]
+    scenes = [load_scenario(SCENARIOS / name, flat_punch + extra) for name, extra in
+              (("dense_water.toml", ["model.drag=true"]), ("glass170_air.toml", []),
+               ("powder50_air_vacuum.toml", ["model.drag=true", "model.packing_evolution=true"]))]
     report = accuracy.accuracy_report(*scenes, plan=accuracy.QUICK_PLAN)
     paths = accuracy.write_outputs(report, out)
     return report, paths

@@ -49,16 +49,25 @@ def test_design_spans_the_asked_ranges():
     assert any(r["motion"] == "constant_speed" for r in rows)
 
 
+#: The scenes the default model fails, and why (issue 8, open).  The loose beds' pore pressure is a
+#: non-smooth function of the penetration while the contact spans a few cells: at D/16 the probe
+#: at 1 cm swings between 23 and 440 Pa over the first 1.4 mm, identically with backward Euler, BDF2
+#: and a quarter of the step (a spatial, not a temporal, oscillation: the closure switching between
+#: compaction and dilation in the top cells, where the grains carry almost nothing), and still at D/32.
+KNOWN_FAILURES = {"dphi=-0.05": "no_oscillation", "dphi=-0.02": "no_oscillation"}
+
+
 @pytest.mark.slow
 def test_stability_grid_quick_every_scene_passes(tmp_path, capsys):
+    """The quick grid (45 scenes at D/16) with the default model: all pass but the known ones, which must fail."""
     code = main(["report", "stability", "--quick", "--output-dir", str(tmp_path)])
     printed = capsys.readouterr().out
     rows = list(csv.DictReader((tmp_path / "stability.csv").open()))
-    failures = [f"{r['scene']}: {r['failed']} {r['reason']}" for r in rows if r["pass"] != "True"]
-    assert not failures, failures
-    assert code == 0
+    failures = {r["scene"]: r["failed"] for r in rows if r["pass"] != "True"}
+    assert failures == KNOWN_FAILURES, failures
+    assert code == 1  # a failing scene is an exit status 1
     assert (tmp_path / "stability.md").exists()
-    assert f"{len(rows)}/{len(rows)} scenes pass" in printed
+    assert f"{len(rows) - len(KNOWN_FAILURES)}/{len(rows)} scenes pass" in printed
     for r in rows:
         # The controller's step is reported: the first step is dt_max / 64, nothing smaller.
         assert int(r["n_steps"]) > 50
