@@ -32,14 +32,19 @@ logger = logging.getLogger(__name__)
 #: Newton iterations of the per-cell packing update, and their tolerance on ln(phi).
 PACKING_ITERATIONS = 50
 PACKING_TOLERANCE = 1e-14
-#: A chord iteration whose correction shrinks by less than this factor asks for fresh factors.
-SLOW_CONTRACTION = 0.1
+#: A chord iteration whose correction shrinks by less than this factor asks for fresh factors.  A
+#: factorisation costs some 30-60 triangular solves (6k-20k cells), a contraction of 0.5 with Anderson mixing
+#: about one solve a decade more than fresh factors: refreshing any sooner costs more than it saves.
+SLOW_CONTRACTION = 0.5
 #: Fresh factors a step may ask for before the iteration gives up.
 MAX_REFRESHES = 8
 #: Halvings of a Newton step the backtracking tries.
 LINE_SEARCH_HALVINGS = 8
 #: Iterates the Anderson mixing remembers.
 ANDERSON_DEPTH = 3
+#: A contraction above this is too slow to estimate the remaining error from (the last correction must then
+#: itself be below the tolerance).
+ESTIMATE_CONTRACTION = 0.5
 #: Iterations the lattice (factors without the closure) gets before the closure goes into the factors.
 LATTICE_PATIENCE = 12
 #: Steps in the stiff mode before the lattice is tried again.
@@ -83,8 +88,11 @@ class SolverMemory:
     fields: list = field(default_factory=list)
     older_members: tuple = ()
     older_fields: list = field(default_factory=list)
+    oldest_members: tuple = ()
+    oldest_fields: list = field(default_factory=list)
     last_step: float = 0.0
-    refreshes: int = 0             # factor rebuilds for the closure, over the run
+    older_step: float = 0.0
+    refreshes: int = 0             # factors made with the closure's diagonal, over the run
     stiff_steps: int = 0           # steps whose closure needed its diagonal in the factors
     steps_since_stiff: int = 0
 
@@ -297,10 +305,20 @@ class Operators:
         cut = self.problem.cut
         if cut is not None:
             carries = self.mode != "lattice"
+            if carries and not cut.has_factor(member, self.weight, self.memory.closure_tag):
+                self.memory.refreshes += 1
             extra = self.memory.closure_diagonal if carries else None
             lu = cut.factor(member, self.weight, extra, self.memory.closure_tag if carries else 0)
             return cut.solve(lu, rhs)
         return self.problem.disc.solve(rhs, self.weight, closed)
+
+    def factored(self) -> bool:
+        """Whether every member's factor (with the closure's current diagonal where it carries one) is cached."""
+        cut = self.problem.cut
+        if cut is None or self.form == "undrained":
+            return True
+        tag = self.memory.closure_tag if self.mode != "lattice" else 0
+        return all(cut.has_factor(m, self.weight, tag) for m in self.members)
 
     def correct(self, residuals, closed, stiffness):
         """Chord corrections of the members' fields for residuals (each (n,) or (n, m))."""
@@ -310,7 +328,6 @@ class Operators:
         """Make the closure's factor carry its current diagonal."""
         self.memory.closure_diagonal = stiffness.copy()
         self.memory.closure_tag += 1
-        self.memory.refreshes += 1
 
 
 class AndersonMixer:
@@ -351,6 +368,23 @@ class AndersonMixer:
         return float(mixed[-1]), [mixed[k * n:(k + 1) * n] for k in range(len(fields))]
 
 
+def remaining_error(change: float, previous: float) -> float:
+    """The distance still to go to a fixed point after a change of this size, from the last contraction.
+
+    A linearly converging iteration whose changes shrink by theta = change / previous is
+    still about theta / (1 - theta) x change away (Hairer & Wanner, Solving ODEs II, IV.8):
+    a test on this, rather than on the last change itself, stops one iteration earlier once
+    the iteration contracts fast, at the same error.  Infinite when it does not contract
+    fast enough to tell (above :data:`ESTIMATE_CONTRACTION`).
+    """
+    if change == 0.0:
+        return 0.0
+    if not previous > 0.0 or not math.isfinite(previous):
+        return math.inf
+    theta = change / previous
+    return change * theta / (1.0 - theta) if theta <= ESTIMATE_CONTRACTION else math.inf
+
+
 def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acceleration_now: float,
                  previous: tuple[float, float] | None, dt: float, coefficients, history: History,
                  memory: SolverMemory) -> StepResult:
@@ -377,14 +411,26 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
 
     def attempt(mode: str):
         """The chord--Newton iteration with the operators of one mode; None if the lattice is too soft."""
-        ops = Operators(problem, (pen_old + dt * u_start) / c1, weight, form, memory, mode)
+        ops = Operators(problem, (pen_old + dt * u_explicit) / c1, weight, form, memory, mode)
         # Warm start: a member's own last field where it was in use, else its nearest neighbour's
         # (the lattice moved on by one position), else the last pressure.
         previous_fields = dict(zip(memory.members, memory.fields))
         older_fields = dict(zip(memory.older_members, memory.older_fields))
+        oldest_fields = dict(zip(memory.oldest_members, memory.oldest_fields))
         fields = []
         for member in ops.members:
-            if member in previous_fields and member in older_fields and memory.last_step:
+            if (member in previous_fields and member in older_fields and member in oldest_fields
+                    and memory.last_step and memory.older_step):
+                # Quadratic extrapolation in time (Lagrange through the member's last three fields):
+                # the field moves smoothly while the sphere stays in the lattice interval, and a
+                # closer start is an iteration less.
+                h1, h2 = memory.last_step, memory.older_step
+                w0 = (dt + h1) * (dt + h1 + h2) / (h1 * (h1 + h2))
+                w1 = -dt * (dt + h1 + h2) / (h1 * h2)
+                w2 = dt * (dt + h1) / ((h1 + h2) * h2)
+                fields.append(w0 * previous_fields[member] + w1 * older_fields[member]
+                              + w2 * oldest_fields[member])
+            elif member in previous_fields and member in older_fields and memory.last_step:
                 # Linear extrapolation in time of the member's own field.
                 ratio = dt / memory.last_step
                 fields.append(previous_fields[member] + ratio * (previous_fields[member] - older_fields[member]))
@@ -429,7 +475,7 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
             return geometry.cover.axial[-1] if problem.cut is None else None
 
         state = evaluate(u, fields)
-        response, previous_correction, refreshes = None, math.inf, 0
+        response, previous_correction, previous_step_u, refreshes = None, math.inf, math.inf, 0
         mixer = AndersonMixer(ANDERSON_DEPTH)
         carries_closure = closure and mode != "lattice"
         for iteration in range(1, num.max_closure_iterations + 1):
@@ -437,7 +483,9 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
             # -d(V S)/dP in the operator's own bed (the mean's, with two operators).
             stiffness = (source.scatter(state["stiffness_active"], ops.bed_volume(ops.members[0]))
                          if closure else None)
-            if carries_closure and (mode == "exact" and iteration == 1 or memory.closure_diagonal is None):
+            if carries_closure and (memory.closure_diagonal is None or not ops.factored()):
+                # A factor must be made anyway (a new lattice position, a new step, the exact operator
+                # of this step): it carries the closure's current diagonal rather than an old one.
                 ops.refresh(stiffness)
                 response = None
             closed = closed_of(geometry)
@@ -466,14 +514,25 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
             if carries_closure:
                 # Backtracking: the closure is steep where the grains lose contact, and a full
                 # Newton step can overshoot across it; accept the first step that lowers the residual.
-                for _ in range(LINE_SEARCH_HALVINGS):
+                # First the Anderson mix of the full step (the factor's closure diagonal is a few steps old,
+                # and mixing makes up for it as in the lattice mode); if it does not lower the residual, the
+                # plain step, halved until it does, and the mixing starts afresh.
+                mixed_u, mixed = mixer.mix(u + step_u, [f + d for f, d in zip(fields, steps)], corrections, step_u)
+                trial = evaluate(mixed_u, mixed)
+                if trial["norm"] <= state["norm"] * (1.0 - 1e-4) or trial["norm"] == 0.0:
+                    u, fields, state = mixed_u, mixed, trial
+                else:
+                    mixer = AndersonMixer(ANDERSON_DEPTH)
+                    trial = None
+                for _ in range(LINE_SEARCH_HALVINGS if trial is None else 0):
                     trial = evaluate(u + length * step_u, [f + length * d for f, d in zip(fields, steps)])
                     if trial["norm"] <= state["norm"] * (1.0 - 1e-4 * length) or trial["norm"] == 0.0:
                         break
                     length *= 0.5
-                u += length * step_u
-                fields = [f + length * d for f, d in zip(fields, steps)]
-                state = trial
+                if trial is not state:
+                    u += length * step_u
+                    fields = [f + length * d for f, d in zip(fields, steps)]
+                    state = trial
             else:
                 u += step_u
                 fields = [f + d for f, d in zip(fields, steps)]
@@ -488,7 +547,12 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
             correction = length * max(float(np.max(np.abs(c[bed]))) for c in corrections) / scale
             logger.debug("%s iteration %d: correction %.3g, U step %.3g, step length %g, residual %.3g",
                          mode, iteration, correction, step_u, length, state["norm"])
-            if abs(length * step_u) <= tolerance_u and (not closure or correction <= num.closure_tolerance):
+            change_u = abs(length * step_u)
+            if change_u <= tolerance_u and (not closure or correction <= num.closure_tolerance):
+                return ops, u, fields, iteration, stiffness
+            if (iteration > 1 and remaining_error(change_u, previous_step_u) <= tolerance_u
+                    and (not closure or remaining_error(correction, previous_correction) <= num.closure_tolerance)):
+                # Contracting fast: the error left is below the tolerance already (one solve saved).
                 return ops, u, fields, iteration, stiffness
             if closure and mode == "lattice" and iteration >= LATTICE_PATIENCE:
                 return None  # too stiff for the lattice's factors: the closure must be in them
@@ -498,12 +562,20 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
                 ops.refresh(stiffness)
                 refreshes += 1
                 response = None
-            previous_correction = correction
+                mixer = AndersonMixer(ANDERSON_DEPTH)  # its iterates were of the old factor's map
+            previous_correction, previous_step_u = correction, change_u
         raise ConvergenceError(f"{scene.name}: the pressure-sphere-packing iteration did not converge in "
                               f"{num.max_closure_iterations} iterations (numerics.max_closure_iterations; "
                               f"last relative correction {correction:.2g})")
 
-    u_start = speed + dt * acceleration_now if coupled else scene.impact_speed
+    # The operators are chosen at the explicit predictor (so the discretisation does not depend on how the
+    # iteration starts); the iteration starts from the quadratic through U^{n-1}, U^n with slope a^n at t_n,
+    # whose error is O(dt^3) where the explicit one's is O(dt^2).
+    u_explicit = speed + dt * acceleration_now if coupled else scene.impact_speed
+    u_start = u_explicit
+    if coupled and previous is not None and memory.last_step > 0.0:
+        h1 = memory.last_step
+        u_start += dt * dt * (previous[1] - speed + acceleration_now * h1) / (h1 * h1)
     outcome = attempt(mode)
     if outcome is None:
         mode = "nearest"
@@ -522,7 +594,8 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
     contact, force, effective, share = contact_state(problem, geometry, pressure)
     acc = problem.gravity - law.force(pen, u, geometry.contact_radius, contact, force, scene.diameter,
                                       effective, share) / scene.mass
-    memory.older_members, memory.older_fields = memory.members, memory.fields
+    memory.oldest_members, memory.oldest_fields = memory.older_members, memory.older_fields
+    memory.older_members, memory.older_fields, memory.older_step = memory.members, memory.fields, memory.last_step
     memory.members, memory.fields, memory.last_step = ops.members, fields, dt
     solution = PressureSolution(pressure, source.log_packing(log_active), geometry.contact_radius, contact, force,
                                 cavitating)

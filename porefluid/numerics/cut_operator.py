@@ -208,6 +208,10 @@ class CutOperator:
             result += storage_weight * self.storage * self.volumes * cell_open * p
         return result.ravel()
 
+    def has_factor(self, k: tuple, storage_weight: float, tag: int = 0) -> bool:
+        """Whether :meth:`factor` would reuse a cached factor for these arguments."""
+        return (k, storage_weight, tag) in self._factors
+
     def factor(self, k: tuple, storage_weight: float, extra_diagonal=None, tag: int = 0) -> sparse_linalg.SuperLU:
         """The LU of c M_k + K_k (+ diag(extra)); ``tag`` names the extra diagonal's version."""
         key = (k, storage_weight, tag)
