@@ -1,16 +1,28 @@
-"""``porefluid benchmark``: the cost of a time step against the floor of the problem (:mod:`porefluid.benchmark`)."""
+"""``porefluid benchmark``: the cost of a time step against the floor of the problem (:mod:`porefluid.studies.benchmark`)."""
 
 from __future__ import annotations
 
+import math
+import sys
+
 
 def add_command(subparsers, name: str) -> None:
-    p = subparsers.add_parser(name, help="time per step against the floor: one triangular solve of the same grid")
-    p.add_argument("scenario", nargs="?", default="scenarios/dense_water.toml")
+    p = subparsers.add_parser(name, help="time per step against the floor: one triangular solve of the same grid",
+                              description="Without a scenario: issue 9's set side by side (dense_water with the "
+                                          "default model, a sinking loose bed, the paper preset, the growth with "
+                                          "the cells). With one: that scene's report, with FiPy's eq.solve.")
+    p.add_argument("scenario", nargs="?", default=None,
+                   help="one scenario file (default: the set, from --scenarios)")
     p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE")
+    p.add_argument("--scenarios", default="scenarios", help="folder of the set's scenario files")
+    p.add_argument("--growth", type=int, nargs="*", default=None, metavar="CELLS_PER_D",
+                   help="cells per diameter of the growth fit (default 24 48 96; none: no fit)")
     p.set_defaults(handler=_cmd_benchmark)
 
 
 def _cmd_benchmark(args) -> int:
+    if args.scenario is None:
+        return _suite(args)
     from ..scenario.loading import load_scenario
     from ..studies.benchmark import measure
 
@@ -18,8 +30,8 @@ def _cmd_benchmark(args) -> int:
     ms = 1e3
     print(f"benchmark of {numbers['scenario']} ({numbers['n_cells']} cells, {numbers['n_steps']} steps)")
     # The README's words: a pressure solve is one solve of (c M + K) P = rhs with the cached
-    # LU factor (a triangular solve plus the Woodbury contact correction); the floor is one
-    # bare splu triangular solve of the same system.
+    # LU factor (a triangular solve, plus the Woodbury contact correction with the paper's disc);
+    # the floor is one bare splu triangular solve of the same system.
     print(f"  default run, per step                   {numbers['time_per_step'] * ms:8.3f} ms "
           f"({numbers['pressure_solves_per_step']:.2f} pressure solves per step, coupling included)")
     print(f"  one pressure solve inside the run       {numbers['time_per_pressure_solve'] * ms:8.3f} ms "
@@ -32,4 +44,54 @@ def _cmd_benchmark(args) -> int:
     print(f"  a step costs                            {numbers['step_over_floor']:8.2f} floors")
     print(f"  FiPy eq.solve per step / porefluid step {numbers['fipy_step_over_porefluid_step']:8.2f}")
     print(f"  peak resident memory                    {numbers['peak_memory_bytes'] / 2**20:8.1f} MiB")
+    if "fastest_floor" in numbers:
+        print(f"  fastest solve installed ({numbers['fastest_solver']}) {numbers['fastest_floor'] * ms:8.3f} ms; "
+              f"a step (CPU time) costs {numbers['step_over_fastest']:.2f} of them")
+    return 0
+
+
+def _fmt(value: float, digits: int = 2) -> str:
+    return "n/a" if value is None or (isinstance(value, float) and math.isnan(value)) else f"{value:.{digits}f}"
+
+
+def _suite(args) -> int:
+    from ..studies.benchmark import GROWTH_CELLS, measure_suite
+
+    growth = GROWTH_CELLS if args.growth is None else tuple(args.growth)
+    suite = measure_suite(args.scenarios, growth_cells=growth, extra_sets=args.set,
+                          progress=lambda label: print(f"  running {label} ...", file=sys.stderr, flush=True))
+    ms = 1e3
+    print(f"benchmark: issue 9's ratios, one process ({suite['cpu_count']} cores, load average "
+          f"{suite['load_average']:.2f} at the end); the floor is one default splu triangular solve of the "
+          f"scene's own matrix, CPU time like the steps")
+    header = (f"  {'scene':<36} {'cells':>6} {'steps':>6} {'ms/step':>8} {'floor ms':>8} {'step/floor':>10} "
+              f"{'solves/step':>11} {'solve/floor':>11} {'iter/step':>9} {'factorisations':>14} "
+              f"{'fact. share':>11} {'step/fastest':>12} {'deep/shallow':>12}")
+    print(header)
+    for r in suite["rows"]:
+        share = r["run_factorization_time"] / r["run_wall_time"] if r["run_wall_time"] else math.nan
+        print(f"  {r['label']:<36} {r['n_cells']:>6} {r['n_steps']:>6} {r['cpu_time_per_step'] * ms:8.3f} "
+              f"{r['floor'] * ms:8.3f} {r['cpu_step_over_floor']:10.2f} {r['pressure_solves_per_step']:11.2f} "
+              f"{r['solve_over_floor']:11.2f} {r['coupling_iterations_per_step']:9.2f} "
+              f"{r['n_factorizations']:>14} {share:11.2f} {r['step_over_fastest']:12.2f} "
+              f"{_fmt(r['deep_step_over_shallow_step']):>12}")
+    first = suite["rows"][0]
+    print(f"  fastest solve installed: {first['fastest_solver']} ({first['fastest_floor'] * ms:.3f} ms on the first "
+          f"scene, {first['fastest_floor'] / first['floor']:.2f} floors)")
+    for r in suite["rows"]:
+        if r["deep_steps"]:
+            print(f"  {r['label']}: {r['deep_steps']} steps deeper than D/2 (to {r['max_penetration_diameters']:.2f} D), "
+                  f"each {_fmt(r['deep_step_over_shallow_step'])} x a step above D/2")
+        if r["peak_factor_bytes"] == r["peak_factor_bytes"]:  # not nan: the cut operator's factor cache
+            print(f"  {r['label']}: cached factors at most {r['peak_factor_bytes'] / 2**20:.1f} MiB")
+    print(f"  FiPy eq.solve per step / porefluid step ({first['label']}): "
+          f"{first['fipy_step_over_porefluid_step']:.2f}")
+    if suite["growth"]:
+        cells = ", ".join(f"D/{g['cells_per_diameter']} {g['n_cells']} cells {g['cpu_time_per_step'] * ms:.2f} ms "
+                          f"({g['step_over_floor']:.2f} floors)" for g in suite["growth"])
+        print(f"  growth (dense_water, default model): {cells}")
+    if suite["fit"]:
+        print(f"  time per step grows as cells^{suite['fit']['step_exponent']:.2f}, "
+              f"the floor as cells^{suite['fit']['floor_exponent']:.2f}")
+    print(f"  peak resident memory {max(r['peak_memory_bytes'] for r in suite['rows']) / 2**20:.1f} MiB")
     return 0

@@ -328,6 +328,9 @@ class Operators:
         """Make the closure's factor carry its current diagonal."""
         self.memory.closure_diagonal = stiffness.copy()
         self.memory.closure_tag += 1
+        if self.problem.cut is not None:
+            # Factors with an older diagonal are never asked for again: free them now (bounded memory).
+            self.problem.cut.drop_factors(before_tag=self.memory.closure_tag)
 
 
 class AndersonMixer:
@@ -336,34 +339,48 @@ class AndersonMixer:
     Keeps the last ``depth`` iterates' updates g_k = G(x_k) - x_k and returns
     the combination of the G(x_k) whose combined update is smallest in the
     least-squares sense (Walker & Ni, SIAM J. Numer. Anal. 49, 1715, 2011).
+    Only the differences of successive images and updates are kept, and the
+    Gram matrix of the update differences grows by one row a call: a mix costs
+    a few passes over the fields, not a copy of the whole history.
     """
 
     def __init__(self, depth: int):
         self.depth = depth
-        self.points: list[np.ndarray] = []
-        self.updates: list[np.ndarray] = []
+        self.last_image: np.ndarray | None = None
+        self.last_update: np.ndarray | None = None
+        self.image_differences: list[np.ndarray] = []
+        self.update_differences: list[np.ndarray] = []
+        self.gram = np.zeros((0, 0))
 
     def mix(self, u: float, fields, corrections, step_u: float):
         image = np.concatenate([*fields, [u]])               # G(x_k)
         update = np.concatenate([*corrections, [0.0]])        # g_k (the speed's is in the fields' response)
-        self.points.append(image)
-        self.updates.append(update)
-        if len(self.points) > self.depth + 1:
-            self.points.pop(0)
-            self.updates.pop(0)
-        if len(self.points) < 2:
+        if self.last_image is None:
+            self.last_image, self.last_update = image, update
             return u, fields
-        g = np.array(self.updates)
-        differences = (g[1:] - g[:-1]).T
+        self.image_differences.append(image - self.last_image)
+        difference = update - self.last_update
+        self.update_differences.append(difference)
+        self.last_image, self.last_update = image, update
+        row = np.array([difference @ d for d in self.update_differences])
+        gram = np.zeros((len(row), len(row)))
+        gram[:-1, :-1] = self.gram
+        gram[-1], gram[:, -1] = row, row
+        if len(self.update_differences) > self.depth:
+            self.image_differences.pop(0)
+            self.update_differences.pop(0)
+            gram = gram[1:, 1:]
+        self.gram = gram
         # The normal equations of the small least-squares problem (a few columns), lightly regularised.
-        normal = differences.T @ differences
+        normal = gram.copy()
         normal[np.diag_indices_from(normal)] *= 1.0 + 1e-10
         try:
-            gamma = np.linalg.solve(normal, differences.T @ g[-1])
+            gamma = np.linalg.solve(normal, np.array([d @ update for d in self.update_differences]))
         except np.linalg.LinAlgError:
             return u, fields
-        images = np.array(self.points)
-        mixed = images[-1] - (images[1:] - images[:-1]).T @ gamma
+        mixed = image.copy()
+        for g, d in zip(gamma, self.image_differences):
+            mixed -= g * d
         n = len(fields[0])
         return float(mixed[-1]), [mixed[k * n:(k + 1) * n] for k in range(len(fields))]
 

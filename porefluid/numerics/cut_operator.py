@@ -43,12 +43,41 @@ logger = logging.getLogger(__name__)
 LEAK = 1e-9
 #: Factors kept (the two lattice positions of the current interval, times a few storage weights).
 FACTOR_CACHE_SIZE = 8
+#: Bytes a factor entry takes (a float64 value and an int32 row index).
+FACTOR_ENTRY_BYTES = 12
 
 
 def factorize(matrix: sparse.csc_matrix) -> sparse_linalg.SuperLU:
     """LU of a symmetric positive definite operator: symmetric ordering, no pivoting needed."""
     return sparse_linalg.splu(matrix, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
                               options={"SymmetricMode": True})
+
+
+class Factor:
+    """An LU factor of P^T A P for a fixed symmetric ordering P, solving A x = b.
+
+    Every operator of a run has the same sparsity pattern (a covered face keeps
+    its ``LEAK`` conductance), so the minimum-degree ordering of the first one
+    serves them all: factorising the permuted matrix in its natural order skips
+    the ordering and costs ~0.7x a full ``splu``, with the same fill and the
+    same elimination.
+    """
+
+    __slots__ = ("lu", "order")
+
+    def __init__(self, lu: sparse_linalg.SuperLU, order: np.ndarray | None):
+        self.lu, self.order = lu, order
+
+    @property
+    def nnz(self) -> int:
+        return int(self.lu.nnz)
+
+    def solve(self, rhs: np.ndarray) -> np.ndarray:
+        if self.order is None:
+            return self.lu.solve(rhs)
+        x = np.empty_like(rhs)
+        x[self.order] = self.lu.solve(rhs[self.order])
+        return x
 
 
 class CutOperator:
@@ -112,7 +141,11 @@ class CutOperator:
         self._csc_order = pattern.data.astype(np.int64) - 1  # position in the concatenated value array
         self._covers: OrderedDict[int, BodyCover] = OrderedDict()
         self._operators: OrderedDict[int, tuple] = OrderedDict()
-        self._factors: OrderedDict[tuple, sparse_linalg.SuperLU] = OrderedDict()
+        self._factors: OrderedDict[tuple, Factor] = OrderedDict()
+        self._order: np.ndarray | None = None  # the fill-reducing ordering, from the first factor
+        self.factor_bytes = 0        # the cached factors' entries (values and row indices), bytes
+        self.peak_factor_bytes = 0
+        self._systems: OrderedDict[tuple, sparse.csr_matrix] = OrderedDict()
         self.n_factorizations = 0
         self.n_solves = 0
         self.assembly_time = time.perf_counter() - start
@@ -193,7 +226,21 @@ class CutOperator:
         return sparse.csc_matrix((values[self._csc_order], self._csc_indices, self._csc_indptr), shape=(n, n))
 
     def apply(self, k: tuple, storage_weight: float, pressure: np.ndarray) -> np.ndarray:
-        """(c M_k + K_k) P, without assembling a matrix."""
+        """(c M_k + K_k) P: a product with the operator's cached CSR matrix (3x cheaper than the stencil)."""
+        key = (k, storage_weight)
+        system = self._systems.get(key)
+        if system is None:
+            # The operator is symmetric: the CSC matrix's transpose is its CSR form, without a copy.
+            system = self.matrix(k, storage_weight).T
+            self._systems[key] = system
+            while len(self._systems) > FACTOR_CACHE_SIZE:
+                self._systems.popitem(last=False)
+        else:
+            self._systems.move_to_end(key)
+        return system @ pressure
+
+    def apply_stencil(self, k: tuple, storage_weight: float, pressure: np.ndarray) -> np.ndarray:
+        """(c M_k + K_k) P from the face fluxes, without assembling a matrix (the check of :meth:`apply`)."""
         radial_open, axial_open, top_open, cell_open = self._open_parts(k)
         p = pressure.reshape(self.grid.n_z, self.grid.n_r)
         flux_r = self.radial_conductance * radial_open * (p[:, :-1] - p[:, 1:])
@@ -212,18 +259,29 @@ class CutOperator:
         """Whether :meth:`factor` would reuse a cached factor for these arguments."""
         return (k, storage_weight, tag) in self._factors
 
-    def factor(self, k: tuple, storage_weight: float, extra_diagonal=None, tag: int = 0) -> sparse_linalg.SuperLU:
+    def factor(self, k: tuple, storage_weight: float, extra_diagonal=None, tag: int = 0) -> Factor:
         """The LU of c M_k + K_k (+ diag(extra)); ``tag`` names the extra diagonal's version."""
         key = (k, storage_weight, tag)
         lu = self._factors.get(key)
         if lu is None:
             start = time.perf_counter()
-            lu = factorize(self.matrix(k, storage_weight, extra_diagonal))
+            matrix = self.matrix(k, storage_weight, extra_diagonal)
+            if self._order is None:
+                first = factorize(matrix)
+                # SuperLU factors A[:, perm_c] (and, symmetric, the rows alike): its order is perm_c's inverse.
+                self._order = np.argsort(first.perm_c)
+                lu = Factor(first, None)
+            else:
+                permuted = matrix[self._order][:, self._order].tocsc()
+                lu = Factor(sparse_linalg.splu(permuted, permc_spec="NATURAL", diag_pivot_thresh=0.0,
+                                               options={"SymmetricMode": True}), self._order)
             self.factorization_time += time.perf_counter() - start
             self.n_factorizations += 1
             self._factors[key] = lu
             while len(self._factors) > FACTOR_CACHE_SIZE:
                 self._factors.popitem(last=False)
+            self.factor_bytes = sum(f.nnz for f in self._factors.values()) * FACTOR_ENTRY_BYTES
+            self.peak_factor_bytes = max(self.peak_factor_bytes, self.factor_bytes)
         else:
             self._factors.move_to_end(key)
         return lu
@@ -232,12 +290,18 @@ class CutOperator:
         """The diagonal of c M_k + K_k, flat (to judge how stiff an extra diagonal is against it)."""
         return self._values(k, storage_weight, None)[1]
 
-    def drop_factors(self, k: tuple | None = None) -> None:
-        """Forget cached factors (of lattice position k, or all): their extra diagonal is stale."""
-        for key in [key for key in self._factors if k is None or key[0] == k]:
-            del self._factors[key]
+    def drop_factors(self, k: tuple | None = None, before_tag: int | None = None) -> None:
+        """Forget cached factors: of lattice position k (or all), or those whose extra diagonal's tag is below
+        ``before_tag`` (never asked for again: tags only grow)."""
+        for key in list(self._factors):
+            if before_tag is not None:
+                if 0 < key[2] < before_tag:
+                    del self._factors[key]
+            elif k is None or key[0] == k:
+                del self._factors[key]
+        self.factor_bytes = sum(f.nnz for f in self._factors.values()) * FACTOR_ENTRY_BYTES
 
-    def solve(self, lu: sparse_linalg.SuperLU, rhs: np.ndarray) -> np.ndarray:
+    def solve(self, lu: Factor, rhs: np.ndarray) -> np.ndarray:
         start = time.perf_counter()
         x = lu.solve(rhs)
         self.n_solves += 1 if rhs.ndim == 1 else rhs.shape[1]

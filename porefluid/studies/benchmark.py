@@ -1,23 +1,36 @@
 """``porefluid benchmark``: the cost of a time step against the floor of the problem.
 
 The floor is one sparse triangular solve (a forward and a back substitution)
-of the same grid's system with a reused LU factor (scipy ``splu``): no
-implicit scheme can step for less.  In one process, on one machine state, the
-command measures
+of the same grid's system with a reused LU factor (scipy ``splu`` with its
+default ordering, so that the figure stays comparable over time): no implicit
+scheme can step for less.  In one process, on one machine state, the command
+measures
 
-* a default run of the scenario: wall time per step, and per pressure solve
-  (one solve with the cached LU factor: a triangular solve plus the Woodbury
-  correction of the contact mask; a step makes one per coupling iteration);
-* the floor: ``splu(...).solve`` of the same matrix, repeated;
+* a default run of the scenario: wall and CPU time per step, and per pressure
+  solve (one solve with a cached LU factor; a step makes one per operator in use
+  and coupling iteration), the factorisations it made and the memory its
+  cached factors held;
+* the floor: ``splu(...).solve`` of the same matrix (the operator at the
+  run's deepest lattice position, at the largest time step), repeated, in CPU
+  time like the run; and the fastest direct solve installed (porefluid's own:
+  the symmetric minimum-degree ``splu``, or CHOLMOD when scikit-sparse is there);
+* where the sphere goes deeper than half a diameter, the cost of a step there
+  against the cost of a step above (the cost must not grow with the penetration);
 * what FiPy would cost if it stepped on its own: ``eq.solve`` (rebuilds and
   refactorises every call), on the same grid;
 * the peak resident memory.
+
+:func:`measure_suite` runs issue 9's set side by side: ``dense_water`` with
+the default model, a scene that sinks (``loose_water``, shortened), the paper
+preset, and the growth of the time per step with the number of cells.
 
 Only ratios measured in the same run are meaningful on a shared machine.
 """
 
 from __future__ import annotations
 
+import math
+import os
 import resource
 import time
 
@@ -25,38 +38,139 @@ import numpy as np
 import scipy.sparse.linalg as sparse_linalg
 
 
-def _repeat(function, minimum_time: float = 0.5, minimum_repeats: int = 5) -> float:
-    """Median time of ``function()`` over enough repeats to fill ``minimum_time``."""
+def _repeat(function, minimum_time: float = 0.5, minimum_repeats: int = 5, clock=time.perf_counter) -> float:
+    """Median time of ``function()`` over enough repeats to fill ``minimum_time`` (on ``clock``)."""
     times = []
     start = time.perf_counter()
     while len(times) < minimum_repeats or time.perf_counter() - start < minimum_time:
-        t0 = time.perf_counter()
+        t0 = clock()
         function()
-        times.append(time.perf_counter() - t0)
+        times.append(clock() - t0)
     return float(np.median(times))
 
 
-def measure(scenario, fipy_steps: int = 3) -> dict:
+class StepClock:
+    """A tracker that notes the CPU time and the penetration at every accepted step."""
+
+    def __init__(self):
+        self.times: list[float] = []
+        self.penetrations: list[float] = []
+
+    def start(self, state) -> None:
+        self.times.append(time.process_time())
+        self.penetrations.append(state.penetration)
+
+    def handle(self, state) -> None:
+        self.times.append(time.process_time())
+        self.penetrations.append(state.penetration)
+
+    def finish(self, state) -> None:
+        pass
+
+    def split(self, depth: float) -> tuple[float, float, int]:
+        """(CPU time per step above ``depth``, below it, steps below it); nan where there are none."""
+        costs = np.diff(np.asarray(self.times))
+        deep = np.asarray(self.penetrations[1:]) > depth
+        shallow_cost = float(costs[~deep].mean()) if np.any(~deep) else math.nan
+        deep_cost = float(costs[deep].mean()) if np.any(deep) else math.nan
+        return shallow_cost, deep_cost, int(np.count_nonzero(deep))
+
+
+def floor_matrix(problem, storage_weight: float, penetration: float):
+    """The system the floor solves: the run's operator at ``penetration`` (its lattice position), CSC."""
+    cut = problem.cut
+    if cut is None:
+        return problem.disc.system_matrix(storage_weight).tocsc()
+    k = int(math.floor(max(penetration, 0.0) / cut.lattice_spacing))
+    return cut.matrix(cut.member(k), storage_weight).tocsc()
+
+
+def fastest_solvers(matrix, rhs) -> dict[str, float]:
+    """CPU time of one solve with each fast direct solver installed, on a reused factor."""
+    from ..numerics.cut_operator import factorize
+
+    results = {}
+    lu = factorize(matrix)
+    results["splu, symmetric minimum degree"] = _repeat(lambda: lu.solve(rhs), clock=time.process_time)
+    try:
+        from sksparse.cholmod import cholesky  # optional: needs the SuiteSparse system library
+    except ImportError:
+        pass
+    else:
+        factor = cholesky(matrix)
+        results["CHOLMOD"] = _repeat(lambda: factor(rhs), clock=time.process_time)
+    return results
+
+
+def measure(scenario, fipy_steps: int = 3, fipy: bool = True) -> dict:
     """Run the scene and the reference kernels; return the timings (s) and their ratios."""
     from ..numerics import Simulation
-    from ..numerics.grid import fipy
 
     simulation = Simulation(scenario)
-    result = simulation.run()
+    clock = StepClock()
+    cpu_start = time.process_time()
+    result = simulation.run(trackers=(clock,))
+    cpu_time = time.process_time() - cpu_start
     d = result.diagnostics
     problem = simulation.problem
     operator = problem.operator
-    medium = simulation.scene.medium
+    diameter = simulation.scene.diameter
     max_time_step = simulation.scene.numerics.max_time_step
-    weight = 1.5 / max_time_step
-    matrix = operator.system_matrix(weight)
+    weight = 1.5 / max_time_step  # BDF2's c1 / dt at a constant largest step
+    matrix = floor_matrix(problem, weight, result.summary.max_penetration)
     rhs = np.random.default_rng(0).standard_normal(matrix.shape[0])
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     lu = sparse_linalg.splu(matrix)
-    factor_time = time.perf_counter() - t0
-    triangular = _repeat(lambda: lu.solve(rhs))
+    factor_time = time.process_time() - t0
+    triangular = _repeat(lambda: lu.solve(rhs), clock=time.process_time)
+    fastest = fastest_solvers(matrix, rhs)
+    fastest_name = min(fastest, key=fastest.get)
 
-    # FiPy on its own: the same equation, eq.solve every step.
+    fipy_time = _fipy_step_time(problem, simulation.scene, rhs, max_time_step, fipy_steps) if fipy else math.nan
+    n_steps = max(d["n_steps"], 1)
+    per_step = d["wall_time"] / n_steps
+    cpu_per_step = cpu_time / n_steps
+    per_solve = d["solve_time"] / max(d["n_triangular_solves"], 1)
+    shallow, deep, deep_steps = clock.split(0.5 * diameter)
+    peak_memory = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024  # bytes (Linux reports KiB)
+    return {
+        "scenario": scenario.name,
+        "model_preset": d["model_preset"],
+        "n_cells": problem.grid.n_cells,
+        "n_steps": d["n_steps"],
+        "run_wall_time": d["wall_time"],
+        "run_cpu_time": cpu_time,
+        "time_per_step": per_step,
+        "cpu_time_per_step": cpu_per_step,
+        "pressure_solves_per_step": d["n_triangular_solves"] / n_steps,
+        "coupling_iterations_per_step": d["coupling_evaluations"] / n_steps,
+        "time_per_pressure_solve": per_solve,
+        "floor": triangular,
+        "fastest_solver": fastest_name,
+        "fastest_floor": fastest[fastest_name],
+        "factorization": factor_time,
+        "n_factorizations": d["n_factorizations"],
+        "run_factorization_time": d["factorization_time"],
+        "run_solve_time": d["solve_time"],
+        "peak_factor_bytes": getattr(operator, "peak_factor_bytes", math.nan),
+        "max_penetration_diameters": result.summary.max_penetration / diameter,
+        "deep_steps": deep_steps,
+        "deep_step_over_shallow_step": deep / shallow if deep_steps else math.nan,
+        "fipy_eq_solve_step": fipy_time,
+        "step_over_floor": per_step / triangular,
+        "cpu_step_over_floor": cpu_per_step / triangular,
+        "solve_over_floor": per_solve / triangular,
+        "step_over_fastest": cpu_per_step / fastest[fastest_name],
+        "fipy_step_over_porefluid_step": fipy_time / per_step,
+        "peak_memory_bytes": peak_memory,
+    }
+
+
+def _fipy_step_time(problem, scene, rhs, max_time_step: float, fipy_steps: int) -> float:
+    """Time of one FiPy ``eq.solve`` of the same equation on the same grid (it reassembles and refactorises)."""
+    from ..numerics.grid import fipy
+
+    medium = scene.medium
     mesh = problem.grid.mesh
     pressure = fipy.CellVariable(mesh=mesh, value=0.0)
     pressure.constrain(0.0, where=mesh.facesTop)
@@ -70,23 +184,63 @@ def measure(scenario, fipy_steps: int = 3) -> dict:
         equation.solve(var=pressure, dt=max_time_step, solver=lu_solver)
 
     fipy_step()
-    fipy_time = _repeat(fipy_step, minimum_time=0.0, minimum_repeats=fipy_steps)
-    per_step = d["wall_time"] / d["n_steps"]
-    per_solve = d["solve_time"] / d["n_triangular_solves"]
-    peak_memory = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024  # bytes (Linux reports KiB)
-    return {
-        "scenario": scenario.name,
-        "n_cells": problem.grid.n_cells,
-        "n_steps": d["n_steps"],
-        "run_wall_time": d["wall_time"],
-        "time_per_step": per_step,
-        "pressure_solves_per_step": d["n_triangular_solves"] / d["n_steps"],
-        "time_per_pressure_solve": per_solve,
-        "floor": triangular,
-        "factorization": factor_time,
-        "n_factorizations": d["n_factorizations"],
-        "fipy_eq_solve_step": fipy_time,
-        "step_over_floor": per_step / triangular,
-        "fipy_step_over_porefluid_step": fipy_time / per_step,
-        "peak_memory_bytes": peak_memory,
-    }
+    return _repeat(fipy_step, minimum_time=0.0, minimum_repeats=fipy_steps)
+
+
+#: Issue 9's scenes: (label, scenario file, --set overrides).  The deep scene is the loose bed, shortened to
+#: 0.1 s (the sphere is 1.7 D deep by then) and on D/32 cells, so the whole set runs in about a minute.
+SUITE = (
+    ("dense_water, default model", "dense_water.toml", []),
+    ("loose_water 0.1 s at D/32 (sinks)", "loose_water.toml",
+     ["numerics.cell_size=0.0007875", "output.end_time=0.1"]),
+    ("dense_water, paper preset", "dense_water.toml", ['model.preset="paper"']),
+)
+#: Cells per diameter of the growth fit (the default D/96 is the suite's first row).
+GROWTH_CELLS = (24, 48, 96)
+
+
+def growth_exponent(cells, values) -> float:
+    """The least-squares slope of log(values) against log(cells)."""
+    return float(np.polyfit(np.log(np.asarray(cells, float)), np.log(np.asarray(values, float)), 1)[0])
+
+
+def measure_suite(scenario_folder, cases=SUITE, growth_cells=GROWTH_CELLS, extra_sets=(), fipy_steps: int = 3,
+                  progress=None) -> dict:
+    """Issue 9's ratios in one process: each case's :func:`measure`, and the growth with the cells.
+
+    The growth runs ``dense_water`` with the default model at each of ``growth_cells`` cells per
+    diameter (reusing the first case when it is the same scene at the same size) and fits the
+    exponent of the CPU time per step and of the floor against the number of cells.
+    """
+    from ..scenario.loading import load_scenario
+
+    rows = []
+    for label, name, sets in cases:
+        if progress is not None:
+            progress(label)
+        scenario = load_scenario(os.path.join(scenario_folder, name), list(sets) + list(extra_sets))
+        row = measure(scenario, fipy_steps=fipy_steps, fipy=not rows)
+        row["label"] = label
+        rows.append(row)
+    growth = []
+    dense = os.path.join(scenario_folder, "dense_water.toml")
+    for n in growth_cells:
+        if progress is not None:
+            progress(f"growth: dense_water at D/{n}")
+        scenario = load_scenario(dense, list(extra_sets))
+        cell = scenario.impactor.diameter / n
+        if not extra_sets and n == 96 and rows and cases[0][1] == "dense_water.toml" and not cases[0][2]:
+            row = rows[0]
+        else:
+            scenario = load_scenario(dense, list(extra_sets) + [f"numerics.cell_size={cell!r}"])
+            row = measure(scenario, fipy=False)
+        growth.append({"cells_per_diameter": n, "n_cells": row["n_cells"], "n_steps": row["n_steps"],
+                       "cpu_time_per_step": row["cpu_time_per_step"], "floor": row["floor"],
+                       "step_over_floor": row["cpu_step_over_floor"]})
+    fit = {}
+    if len(growth) >= 2:
+        cells = [g["n_cells"] for g in growth]
+        fit = {"step_exponent": growth_exponent(cells, [g["cpu_time_per_step"] for g in growth]),
+               "floor_exponent": growth_exponent(cells, [g["floor"] for g in growth])}
+    return {"rows": rows, "growth": growth, "fit": fit, "cpu_count": os.cpu_count(),
+            "load_average": os.getloadavg()[0]}
