@@ -1,0 +1,167 @@
+"""What a coupled step costs, in counts (iterations, solves, factorisations, cached bytes), never in seconds.
+
+And that the cheaper step is the same step: the results agree with a run at a
+far tighter tolerance, and the cheaper algebra (the CSR product, the reused
+ordering, the incremental Anderson mixing) with its plain definition.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from porefluid.numerics import Simulation
+from porefluid.numerics import coupled_step as cs
+from porefluid.numerics.cut_operator import FACTOR_CACHE_SIZE, FACTOR_ENTRY_BYTES, factorize
+from porefluid.numerics.problem import DiscreteProblem
+from porefluid.scenario import load_scenario, resolve
+from tests.paths import SCENARIOS
+
+QUIET = ["output.snapshots=0", "output.probes=[]"]
+#: dense_water at D/32 for 2 ms (from 0.7 ms on the contact spans 8 cells, and the lattice runs).
+DENSE = QUIET + ["numerics.cell_size=0.0007875", "output.end_time=0.002"]
+#: loose_water at D/32 for 40 ms: the stiff 'nearest' mode almost throughout.
+LOOSE = QUIET + ["numerics.cell_size=0.0007875", "output.end_time=0.04"]
+SUMMARY_KEYS = ("max_penetration", "max_deceleration", "peak_pressure", "peak_contact_pressure", "final_speed")
+
+
+def run(name, sets):
+    return Simulation(load_scenario(SCENARIOS / name, sets)).run()
+
+
+def assert_same_summary(a, b, rtol):
+    for key in SUMMARY_KEYS:
+        np.testing.assert_allclose(getattr(a.summary, key), getattr(b.summary, key), rtol=rtol, err_msg=key)
+    if math.isfinite(a.summary.stop_time):
+        np.testing.assert_allclose(a.summary.stop_time, b.summary.stop_time, rtol=rtol)
+
+
+# --------------------------------------------------------------------------- the convergence test
+def test_the_remaining_error_of_a_geometric_iteration_is_exact():
+    # x_k = x* + e0 theta^k: the change of iteration k is e0 theta^(k-1) (1 - theta), the distance left e0 theta^k.
+    e0, theta = 3.0, 0.2
+    changes = [e0 * theta ** (k - 1) * (1 - theta) for k in (1, 2, 3)]
+    assert cs.remaining_error(changes[1], changes[0]) == pytest.approx(e0 * theta ** 2, rel=1e-12)
+    assert cs.remaining_error(changes[2], changes[1]) == pytest.approx(e0 * theta ** 3, rel=1e-12)
+    # Too slow to tell, or no previous change: no estimate, the plain test decides.
+    assert cs.remaining_error(0.6, 1.0) == math.inf
+    assert cs.remaining_error(0.1, math.inf) == math.inf
+    assert cs.remaining_error(0.0, 1.0) == 0.0
+
+
+@pytest.fixture(scope="module")
+def dense_runs():
+    default = run("dense_water.toml", DENSE)
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(cs, "ESTIMATE_CONTRACTION", 0.0)  # the last change itself below the tolerance, as before
+        plain = run("dense_water.toml", DENSE)
+    return default, plain
+
+
+def test_the_error_estimate_stops_earlier_at_the_tolerances_error(dense_runs):
+    default, plain = dense_runs
+    d, p = default.diagnostics, plain.diagnostics
+    assert d["n_steps"] == p["n_steps"]
+    # Measured: 2.27 iterations (5.1 solves) a step against 3.07 (6.3) with the plain test.
+    assert d["coupling_evaluations"] < 0.9 * p["coupling_evaluations"]
+    assert d["n_triangular_solves"] < 0.9 * p["n_triangular_solves"]
+    # The same motion as with the plain test, which stops a contraction later (measured: 1e-8 relative).
+    assert_same_summary(default, plain, rtol=1e-6)
+
+
+def test_a_lattice_step_takes_few_iterations_and_solves(dense_runs):
+    d = dense_runs[0].diagnostics
+    # Each iteration solves both lattice members; the speed's response is a second column of the first solve.
+    assert d["coupling_evaluations"] / d["n_steps"] < 3.0
+    assert d["n_triangular_solves"] / d["n_steps"] < 8.0
+
+
+# --------------------------------------------------------------------------- the stiff mode
+@pytest.fixture(scope="module")
+def loose_run():
+    return run("loose_water.toml", LOOSE)
+
+
+def test_the_stiff_mode_refactorises_rarely(loose_run):
+    d = loose_run.diagnostics
+    assert d["stiff_steps"] > 0.8 * d["n_steps"]  # the scene the rule is for
+    # Measured 0.40 a step (305 in 771); before the chord kept its factor down to a contraction of 0.5, more
+    # than one a step.
+    assert d["n_factorizations"] < 0.5 * d["n_steps"]
+    assert d["closure_refreshes"] <= d["n_factorizations"]
+
+
+def test_the_stiff_mode_result_is_the_converged_one(loose_run):
+    tight = run("loose_water.toml", LOOSE + ["numerics.closure_tolerance=1e-11", "numerics.coupling_tolerance=1e-13"])
+    assert_same_summary(loose_run, tight, rtol=1e-6)  # measured: 7e-10
+
+
+# --------------------------------------------------------------------------- the algebra
+def reference_anderson(images, updates):
+    """Anderson's mix from its definition: the whole history as arrays, the least squares by lstsq."""
+    g, x = np.array(updates), np.array(images)
+    gamma = np.linalg.lstsq((g[1:] - g[:-1]).T, g[-1], rcond=None)[0]
+    return x[-1] - (x[1:] - x[:-1]).T @ gamma
+
+
+def test_incremental_anderson_mixing_is_the_least_squares_mix():
+    rng = np.random.default_rng(7)
+    depth, n = 3, 40
+    mixer = cs.AndersonMixer(depth)
+    fields, u = [rng.standard_normal(n), rng.standard_normal(n)], 0.5
+    images, updates = [], []
+    for k in range(8):
+        corrections = [0.4 ** k * rng.standard_normal(n) for _ in fields]
+        moved = [f + c for f, c in zip(fields, corrections)]
+        images.append(np.concatenate([*moved, [u]]))
+        updates.append(np.concatenate([*corrections, [0.0]]))
+        images, updates = images[-(depth + 1):], updates[-(depth + 1):]
+        u_mixed, mixed = mixer.mix(u, moved, corrections, 0.0)
+        expected = images[-1] if k == 0 else reference_anderson(images, updates)
+        # (the mixer solves lightly regularised normal equations: 1e-10 of the diagonal)
+        np.testing.assert_allclose(np.concatenate([*mixed, [u_mixed]]), expected, rtol=1e-8, atol=1e-9)
+        fields, u = mixed, u_mixed
+
+
+@pytest.fixture(scope="module")
+def cut():
+    return DiscreteProblem(resolve(load_scenario(SCENARIOS / "dense_water.toml", DENSE))).cut
+
+
+def test_the_csr_product_is_the_stencil(cut):
+    x = np.random.default_rng(1).standard_normal(cut.grid.n_cells)
+    for k in (cut.member(0), cut.member(7), cut.exact(0.0031)):
+        for weight in (0.0, 1.5e5):
+            expected = cut.apply_stencil(k, weight, x)
+            np.testing.assert_allclose(cut.apply(k, weight, x), expected, rtol=0,
+                                       atol=1e-13 * np.abs(expected).max())
+
+
+def test_a_factor_in_the_reused_ordering_solves_its_own_operator(cut):
+    weight = 1.5e5
+    rng = np.random.default_rng(2)
+    cut.factor(cut.member(0), weight)  # the first factor fixes the ordering
+    extra = np.abs(rng.standard_normal(cut.grid.n_cells)) * cut.diagonal(cut.member(9), weight)
+    lu = cut.factor(cut.member(9), weight, extra, tag=5)
+    assert lu.order is not None
+    matrix = cut.matrix(cut.member(9), weight, extra)
+    b = rng.standard_normal((cut.grid.n_cells, 2))
+    x = cut.solve(lu, b)
+    assert np.linalg.norm(matrix @ x - b) < 1e-10 * np.linalg.norm(b)
+    np.testing.assert_allclose(cut.solve(lu, b[:, 0]), x[:, 0], rtol=1e-12, atol=1e-15 * np.abs(x).max())
+    assert lu.nnz == factorize(matrix).nnz  # the same fill as its own minimum-degree ordering
+
+
+def test_outdated_closure_factors_are_dropped_and_the_cache_is_bounded(cut):
+    weight = 2.5e5
+    for tag in (11, 12, 13):
+        cut.factor(cut.member(2), weight, cut.diagonal(cut.member(2), weight), tag=tag)
+    cut.drop_factors(before_tag=13)
+    tags = {key[2] for key in cut._factors if key[1] == weight}
+    assert tags == {13}
+    for i in range(FACTOR_CACHE_SIZE + 3):
+        cut.factor(cut.member(i), weight)
+    assert len(cut._factors) == FACTOR_CACHE_SIZE
+    largest = max(f.nnz for f in cut._factors.values())
+    assert cut.factor_bytes <= FACTOR_CACHE_SIZE * largest * FACTOR_ENTRY_BYTES
+    assert cut.peak_factor_bytes >= cut.factor_bytes
