@@ -10,9 +10,16 @@ pressure equation of each operator in use and Newton's law in BDF form::
 
 A chord--Newton iteration drives both to zero: the pressure block with a
 factor of (c1/dt) M + K [+ diag(-V dS/dP), refreshed when the dilatancy
-closure makes the iteration slow], Newton's law through the pressure's linear
-response to U (a second right-hand side, solved once a step), so the coupling
-is fully implicit at a few solves a step.
+closure makes the iteration contract slower than 0.5], Newton's law through
+the pressure's linear response to U (a second right-hand side, solved only
+when the factors change, and kept from step to step), Anderson mixing of the
+last iterates, so the coupling is fully implicit at a few solves a step.
+
+What keeps a step cheap: the iteration starts from a quadratic extrapolation
+in time of the speed and of each operator's field; it stops once the error
+left, estimated from the last contraction, is below the tolerances (usually
+after the second iteration); and a factor that must be made anyway (a new
+lattice position) takes the closure's current diagonal.
 """
 
 from __future__ import annotations
@@ -92,6 +99,8 @@ class SolverMemory:
     oldest_fields: list = field(default_factory=list)
     last_step: float = 0.0
     older_step: float = 0.0
+    response: list = field(default_factory=list)   # the fields' response to U, and the factors it is of
+    response_key: tuple = ()
     refreshes: int = 0             # factors made with the closure's diagonal, over the run
     stiff_steps: int = 0           # steps whose closure needed its diagonal in the factors
     steps_since_stiff: int = 0
@@ -124,18 +133,24 @@ class Source:
     """The pore-pressure source V S of one trial state (per cell) and its derivatives."""
 
     def __init__(self, problem: DiscreteProblem, geometry: Geometry, speed: float, dt: float, coefficients,
-                 history: History):
+                 history: History, remainder: np.ndarray | None = None, guess: np.ndarray | None = None):
         medium, model = problem.scene.medium, problem.model
         self.problem = problem
-        volumes = problem.grid.cell_volumes
-        open_fraction = 1.0 - geometry.cover.cells.ravel() if problem.moving_sphere else np.ones_like(volumes)
-        self.active = np.flatnonzero(geometry.zone > 0.0)
+        parts = geometry.derived.get("source")
+        if parts is None:
+            # The active cells and their share of sheared bed depend on the geometry alone.
+            volumes = problem.grid.cell_volumes
+            open_fraction = 1.0 - geometry.cover.cells.ravel() if problem.moving_sphere else np.ones_like(volumes)
+            idx = np.flatnonzero(geometry.zone > 0.0)
+            parts = (idx, volumes[idx] * open_fraction[idx],
+                     np.minimum(geometry.zone[idx] / np.maximum(open_fraction[idx], 1e-300), 1.0))
+            geometry.derived["source"] = parts
+        self.active, self.bed_volume, sheared_share = parts
         idx = self.active
-        self.bed_volume = volumes[idx] * open_fraction[idx]
         a = geometry.contact_radius
         rate = problem.shape_factor * abs(speed) / a if a > 0.0 else 0.0
         # gammadot averaged over each cell's bed: N |U| / a x (sheared volume / bed volume).
-        self.shear_rate = rate * np.minimum(geometry.zone[idx] / np.maximum(open_fraction[idx], 1e-300), 1.0)
+        self.shear_rate = rate * sheared_share
         self.speed = speed
         self.alpha = model.dilatancy_constant
         self.evolving = model.packing_evolution
@@ -147,8 +162,11 @@ class Source:
         self.collisional_stress = (problem.collisional_density * self.shear_rate + medium.viscosity) * self.shear_rate
         self.dt, (self.c1, c2, c3) = dt, coefficients
         if self.evolving:
-            self.remainder = c2 * history.log_packing - (c3 * history.previous_log_packing if c3 else 0.0)
-            self._guess = history.log_packing[idx].copy()
+            # ``remainder`` and ``guess`` may be handed in: the first is the same for every trial state of a
+            # step, and the last trial state's ln(phi) is a closer start than the last step's.
+            self.remainder = (remainder if remainder is not None else
+                              c2 * history.log_packing - (c3 * history.previous_log_packing if c3 else 0.0))
+            self._guess = guess if guess is not None and len(guess) == len(idx) else history.log_packing[idx].copy()
 
     def evaluate(self, pressure: np.ndarray):
         """(S, -dS/dP, dS/dU, ln(phi)) on the active cells, per unit volume of bed (ln(phi) None if frozen)."""
@@ -207,18 +225,26 @@ def contact_state(problem: DiscreteProblem, geometry: Geometry, pressure: np.nda
     share of their geostatic stress the grains still carry there (1 when they
     carry it all or more, 0 when the pore pressure carries it).
     """
-    projected = geometry.cover.projected.ravel()
-    leading = np.maximum(projected, 0.0)
-    total = leading.sum()
+    surface = geometry.derived.get("surface")
+    if surface is None:
+        # Only the cells the sphere's surface crosses take part: a few hundred of the grid's cells.
+        projected = geometry.cover.projected.ravel()
+        cells = np.flatnonzero(projected)
+        projected = projected[cells]
+        leading = np.maximum(projected, 0.0)
+        surface = (cells, projected, leading, leading.sum(), problem.geostatic_stress[cells])
+        geometry.derived["surface"] = surface
+    cells, projected, leading, total, geostatic_cells = surface
     if total <= 0.0:
         return float(pressure[problem.grid.top_cells[0]]), 0.0, (0.0 if problem.moving_sphere else None), 1.0
-    contact = float(leading @ pressure / total)
-    force = 2.0 * math.pi * float(projected @ pressure)
+    p = pressure[cells]
+    contact = float(leading @ p / total)
+    force = 2.0 * math.pi * float(projected @ p)
     effective, share = None, 1.0
     if problem.moving_sphere:
         # The overburden where the surface is, less the pore pressure there (the grains cannot pull).
-        geostatic = float(leading @ problem.geostatic_stress / total)
-        stress = problem.geostatic_stress - pressure if problem.model.lithostatic_stress else -pressure
+        geostatic = float(leading @ geostatic_cells / total)
+        stress = geostatic_cells - p if problem.model.lithostatic_stress else -p
         effective = float(leading @ np.maximum(stress, 0.0) / total)
         share = effective / geostatic if geostatic > 0.0 else 1.0
     return contact, force, effective, share
@@ -424,6 +450,8 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
         # A contact a few cells wide changes too much between lattice positions to interpolate.
         mode = "exact"
     old = c2 * history.pressure - (c3 * history.previous_pressure if c3 else 0.0)
+    remainder = (c2 * history.log_packing - (c3 * history.previous_log_packing if c3 else 0.0)
+                 if problem.model.packing_evolution else None)
     tolerance_u = num.coupling_tolerance * scene.impact_speed
 
     def attempt(mode: str):
@@ -474,16 +502,24 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
                                               scene.diameter, effective, share) / scene.mass
             return c1 * u_trial - speed_old - dt * acc
 
+        # What every trial state of the step shares: each operator's storage term and bed.
+        stored = [ops.storage(m) * old / dt if weight else 0.0 for m in ops.members]
+        beds = [ops.bed_volume(m) for m in ops.members]
+        last_packing = [None]
+
         def evaluate(u_trial: float, fields_trial):
             """Everything at a trial state: its geometry, source and the operators' residuals."""
             pen, pressure = pressure_at(u_trial, fields_trial)
             geometry = problem.geometry(pen)
-            source = Source(problem, geometry, u_trial, dt, coefficients, history)
-            rate, stiffness_active, by_speed_active, _ = source.evaluate(pressure)
+            source = Source(problem, geometry, u_trial, dt, coefficients, history, remainder, last_packing[0])
+            rate, stiffness_active, by_speed_active, log_active = source.evaluate(pressure)
+            last_packing[0] = log_active
             # Each operator takes the source in its own bed (a cell its sphere covers gets none).
-            residuals = [(ops.storage(m) * old / dt if weight else 0.0) + source.scatter(rate, ops.bed_volume(m))
-                         - ops.apply(m, f, closed_of(geometry)) for m, f in zip(ops.members, fields_trial)]
-            bed = geometry.cover.cells.ravel() < 1.0
+            residuals = [s + source.scatter(rate, b) - ops.apply(m, f, closed_of(geometry))
+                         for m, f, s, b in zip(ops.members, fields_trial, stored, beds)]
+            bed = geometry.derived.get("bed")
+            if bed is None:
+                bed = geometry.derived["bed"] = np.flatnonzero(geometry.cover.cells.ravel() < 1.0)
             norm = max(float(np.linalg.norm(r[bed])) for r in residuals)
             return dict(pen=pen, geometry=geometry, source=source, stiffness_active=stiffness_active,
                         by_speed_active=by_speed_active, residuals=residuals, norm=norm, bed=bed)
@@ -493,12 +529,20 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
 
         state = evaluate(u, fields)
         response, previous_correction, previous_step_u, refreshes = None, math.inf, math.inf, 0
+        def response_key():
+            return ops.members, weight, memory.closure_tag if mode != "lattice" else 0
+
+        if memory.response_key == response_key():
+            # The last step's response to U through the same factors: the speed's Newton step needs only
+            # its direction, which changes little from one step to the next (measured: the same iterations,
+            # a second right-hand side less a step).
+            response = memory.response
         mixer = AndersonMixer(ANDERSON_DEPTH)
         carries_closure = closure and mode != "lattice"
         for iteration in range(1, num.max_closure_iterations + 1):
             geometry, source = state["geometry"], state["source"]
             # -d(V S)/dP in the operator's own bed (the mean's, with two operators).
-            stiffness = (source.scatter(state["stiffness_active"], ops.bed_volume(ops.members[0]))
+            stiffness = (source.scatter(state["stiffness_active"], beds[0])
                          if closure else None)
             if carries_closure and (memory.closure_diagonal is None or not ops.factored()):
                 # A factor must be made anyway (a new lattice position, a new step, the exact operator
@@ -508,11 +552,11 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
             closed = closed_of(geometry)
             residuals = state["residuals"]
             if coupled and response is None:
-                # The pressure's linear response to U, solved beside the correction (once a factor).
-                both = ops.correct([np.column_stack([r, source.scatter(state["by_speed_active"],
-                                                                       ops.bed_volume(m))])
-                                    for m, r in zip(ops.members, residuals)], closed, stiffness)
+                # The pressure's linear response to U, solved beside the correction (once a set of factors).
+                both = ops.correct([np.column_stack([r, source.scatter(state["by_speed_active"], b)])
+                                    for b, r in zip(beds, residuals)], closed, stiffness)
                 corrections, response = [b[:, 0] for b in both], [b[:, 1] for b in both]
+                memory.response, memory.response_key = response, response_key()
             else:
                 corrections = ops.correct(residuals, closed, stiffness)
             step_u = 0.0
@@ -606,7 +650,7 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
     pen = (pen_old + dt * u) / c1
     pressure, cavitating = clip_to_bound(problem, sum(w * f for w, f in zip(ops.weights(pen), fields)))
     geometry = problem.geometry(pen)
-    source = Source(problem, geometry, u, dt, coefficients, history)
+    source = Source(problem, geometry, u, dt, coefficients, history, remainder)
     _, _, _, log_active = source.evaluate(pressure)
     contact, force, effective, share = contact_state(problem, geometry, pressure)
     acc = problem.gravity - law.force(pen, u, geometry.contact_radius, contact, force, scene.diameter,

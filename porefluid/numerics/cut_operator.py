@@ -63,10 +63,11 @@ class Factor:
     same elimination.
     """
 
-    __slots__ = ("lu", "order")
+    __slots__ = ("lu", "order", "inverse")
 
-    def __init__(self, lu: sparse_linalg.SuperLU, order: np.ndarray | None):
+    def __init__(self, lu: sparse_linalg.SuperLU, order: np.ndarray | None, inverse: np.ndarray | None = None):
         self.lu, self.order = lu, order
+        self.inverse = inverse if inverse is not None or order is None else np.argsort(order)
 
     @property
     def nnz(self) -> int:
@@ -75,9 +76,8 @@ class Factor:
     def solve(self, rhs: np.ndarray) -> np.ndarray:
         if self.order is None:
             return self.lu.solve(rhs)
-        x = np.empty_like(rhs)
-        x[self.order] = self.lu.solve(rhs[self.order])
-        return x
+        # np.take, not fancy indexing: 10x faster on the rows of a two-column right-hand side.
+        return np.take(self.lu.solve(np.take(rhs, self.order, axis=0)), self.inverse, axis=0)
 
 
 class CutOperator:
@@ -143,6 +143,7 @@ class CutOperator:
         self._operators: OrderedDict[int, tuple] = OrderedDict()
         self._factors: OrderedDict[tuple, Factor] = OrderedDict()
         self._order: np.ndarray | None = None  # the fill-reducing ordering, from the first factor
+        self._inverse: np.ndarray | None = None
         self.factor_bytes = 0        # the cached factors' entries (values and row indices), bytes
         self.peak_factor_bytes = 0
         self._systems: OrderedDict[tuple, sparse.csr_matrix] = OrderedDict()
@@ -270,11 +271,12 @@ class CutOperator:
                 first = factorize(matrix)
                 # SuperLU factors A[:, perm_c] (and, symmetric, the rows alike): its order is perm_c's inverse.
                 self._order = np.argsort(first.perm_c)
+                self._inverse = np.asarray(first.perm_c)
                 lu = Factor(first, None)
             else:
                 permuted = matrix[self._order][:, self._order].tocsc()
                 lu = Factor(sparse_linalg.splu(permuted, permc_spec="NATURAL", diag_pivot_thresh=0.0,
-                                               options={"SymmetricMode": True}), self._order)
+                                               options={"SymmetricMode": True}), self._order, self._inverse)
             self.factorization_time += time.perf_counter() - start
             self.n_factorizations += 1
             self._factors[key] = lu

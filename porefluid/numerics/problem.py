@@ -133,13 +133,15 @@ class DiscreteProblem:
 class Geometry:
     """The sphere at one penetration: its cover of the grid and the sheared zone's volume fraction per cell."""
 
-    __slots__ = ("penetration", "contact_radius", "cover", "zone")
+    __slots__ = ("penetration", "contact_radius", "cover", "zone", "derived")
 
     def __init__(self, penetration: float, contact_radius: float, cover: BodyCover, zone: np.ndarray):
         self.penetration = penetration
         self.contact_radius = contact_radius
         self.cover = cover
         self.zone = zone
+        #: What the step computes from this geometry at every trial state (index sets, masks), kept with it.
+        self.derived: dict = {}
 
 
 class _FaceGrid:
