@@ -38,8 +38,8 @@ import numpy as np
 import scipy.sparse.linalg as sparse_linalg
 
 
-def _repeat(function, minimum_time: float = 0.5, minimum_repeats: int = 5, clock=time.perf_counter) -> float:
-    """Median time of ``function()`` over enough repeats to fill ``minimum_time`` (on ``clock``)."""
+def _repeat(function, minimum_time: float = 0.5, minimum_repeats: int = 5, clock=time.process_time) -> float:
+    """Median time of ``function()`` over enough repeats to fill ``minimum_time`` (CPU time, like the run's)."""
     times = []
     start = time.perf_counter()
     while len(times) < minimum_repeats or time.perf_counter() - start < minimum_time:
@@ -91,14 +91,14 @@ def fastest_solvers(matrix, rhs) -> dict[str, float]:
 
     results = {}
     lu = factorize(matrix)
-    results["splu, symmetric minimum degree"] = _repeat(lambda: lu.solve(rhs), clock=time.process_time)
+    results["splu, symmetric minimum degree"] = _repeat(lambda: lu.solve(rhs))
     try:
         from sksparse.cholmod import cholesky  # optional: needs the SuiteSparse system library
     except ImportError:
         pass
     else:
         factor = cholesky(matrix)
-        results["CHOLMOD"] = _repeat(lambda: factor(rhs), clock=time.process_time)
+        results["CHOLMOD"] = _repeat(lambda: factor(rhs))
     return results
 
 
@@ -122,7 +122,7 @@ def measure(scenario, fipy_steps: int = 3, fipy: bool = True) -> dict:
     t0 = time.process_time()
     lu = sparse_linalg.splu(matrix)
     factor_time = time.process_time() - t0
-    triangular = _repeat(lambda: lu.solve(rhs), clock=time.process_time)
+    triangular = _repeat(lambda: lu.solve(rhs))
     fastest = fastest_solvers(matrix, rhs)
     fastest_name = min(fastest, key=fastest.get)
 

@@ -26,3 +26,41 @@ def test_benchmark_prints_every_figure(monkeypatch, capsys):
     for line in ("4.800 ms (2.24 pressure solves", "floor: one splu triangular solve           0.980 ms",
                  "32.000 ms (14 in the run)", "49.000 ms", "4.90", "10.20", "305.0 MiB"):
         assert line in printed, line
+
+
+def row(label, **values):
+    base = dict(FIGURES, label=label, model_preset="default", cpu_time_per_step=6.0e-3, cpu_step_over_floor=6.12,
+                solve_over_floor=0.64, coupling_iterations_per_step=2.44, run_factorization_time=0.5,
+                step_over_fastest=11.5, deep_step_over_shallow_step=float("nan"), deep_steps=0,
+                max_penetration_diameters=0.12, peak_factor_bytes=70 * 2 ** 20, fastest_solver="splu, symmetric",
+                fastest_floor=0.5e-3)
+    base.update(values)
+    return base
+
+
+def test_without_a_scenario_the_set_is_printed_side_by_side(monkeypatch, capsys):
+    seen = {}
+    suite = {"rows": [row("dense_water, default model"),
+                      row("loose_water (sinks)", deep_steps=1729, deep_step_over_shallow_step=0.44,
+                          max_penetration_diameters=1.67),
+                      row("dense_water, paper preset", model_preset="paper", peak_factor_bytes=float("nan"))],
+             "growth": [{"cells_per_diameter": 24, "n_cells": 3690, "n_steps": 900, "cpu_time_per_step": 6.5e-3,
+                         "floor": 0.2e-3, "step_over_floor": 30.5},
+                        {"cells_per_diameter": 48, "n_cells": 8911, "n_steps": 950, "cpu_time_per_step": 6.1e-3,
+                         "floor": 0.6e-3, "step_over_floor": 9.3}],
+             "fit": {"step_exponent": 0.49, "floor_exponent": 1.25}, "cpu_count": 2, "load_average": 1.5}
+
+    def fake_suite(folder, growth_cells=(), extra_sets=(), progress=None, **kwargs):
+        seen.update(folder=folder, growth=growth_cells, sets=extra_sets)
+        return suite
+
+    monkeypatch.setattr(benchmark, "measure_suite", fake_suite)
+    assert main(["benchmark", "--scenarios", str(SCENARIOS), "--growth", "24", "48"]) == 0
+    printed = capsys.readouterr().out
+    assert seen == {"folder": str(SCENARIOS), "growth": (24, 48), "sets": []}
+    for words in ("dense_water, default model", "loose_water (sinks)", "dense_water, paper preset", "6.12",
+                  "1729 steps deeper than D/2 (to 1.67 D), each 0.44 x a step above D/2",
+                  "cached factors at most 70.0 MiB", "cells^0.49", "cells^1.25",
+                  "D/24 3690 cells 6.50 ms (30.50 floors)"):
+        assert words in printed, words
+    assert printed.count("cached factors") == 2  # the paper's disc keeps no lattice of factors

@@ -1,5 +1,7 @@
 """porefluid.studies.benchmark on a small grid: every figure measured, and consistent with the run."""
 
+import math
+
 import numpy as np
 import pytest
 
@@ -43,3 +45,51 @@ def test_figures_describe_the_same_run(measured):
                                rtol=1e-12)
     # A coupled step costs at least two pressure solves (the secant's two points).
     assert m["pressure_solves_per_step"] >= 2.0
+
+
+def test_the_floor_and_the_ratios_of_the_default_model(measured):
+    _, m = measured
+    assert m["model_preset"] == "default"  # the cut operator: the floor is its own matrix at the deepest position
+    assert m["fastest_floor"] > 0 and m["fastest_solver"]
+    np.testing.assert_allclose(m["solve_over_floor"], m["time_per_pressure_solve"] / m["floor"], rtol=1e-12)
+    np.testing.assert_allclose(m["cpu_step_over_floor"], m["cpu_time_per_step"] / m["floor"], rtol=1e-12)
+    np.testing.assert_allclose(m["step_over_fastest"], m["cpu_time_per_step"] / m["fastest_floor"], rtol=1e-12)
+    assert 0 < m["peak_factor_bytes"] < m["peak_memory_bytes"]
+    assert m["n_factorizations"] >= 1 and m["coupling_iterations_per_step"] >= 1
+
+
+def test_the_growth_exponent_of_a_power_law():
+    cells = [1000, 4000, 16000]
+    assert benchmark.growth_exponent(cells, [2e-3 * (c / 1000) ** 1.3 for c in cells]) == pytest.approx(1.3, rel=1e-12)
+
+
+def test_the_step_clock_splits_the_steps_at_a_depth():
+    class State:
+        def __init__(self, penetration):
+            self.penetration = penetration
+
+    clock = benchmark.StepClock()
+    clock.start(State(0.0))
+    for penetration in (0.1, 0.2, 0.6, 0.9):
+        clock.handle(State(penetration))
+    clock.times = [0.0, 1.0, 2.0, 5.0, 8.0]  # two shallow steps of 1 s, two deep ones of 3 s
+    assert clock.split(0.5) == (1.0, 3.0, 2)
+    assert math.isnan(clock.split(1.0)[1]) and clock.split(1.0)[2] == 0
+
+
+def test_the_suite_measures_each_case_and_fits_the_growth(monkeypatch):
+    fast = benchmark._repeat
+    monkeypatch.setattr(benchmark, "_repeat", lambda f, minimum_time=0.0, minimum_repeats=3: fast(f, 0.0, 3))
+    quick = [s for s in SMALL if not s.startswith("numerics.cell_size")]
+    cases = (("dense", "dense_water.toml", ["numerics.cell_size=0.002"]),
+             ("paper", "dense_water.toml", ["numerics.cell_size=0.002", 'model.preset="paper"']))
+    suite = benchmark.measure_suite(SCENARIOS, cases=cases, growth_cells=(8, 12), extra_sets=quick, fipy_steps=1)
+    assert [r["label"] for r in suite["rows"]] == ["dense", "paper"]
+    assert [r["model_preset"] for r in suite["rows"]] == ["default", "paper"]
+    assert suite["rows"][0]["fipy_eq_solve_step"] > 0 and math.isnan(suite["rows"][1]["fipy_eq_solve_step"])
+    growth = suite["growth"]
+    assert [g["cells_per_diameter"] for g in growth] == [8, 12] and growth[0]["n_cells"] < growth[1]["n_cells"]
+    cells = [g["n_cells"] for g in growth]
+    np.testing.assert_allclose(suite["fit"]["step_exponent"],
+                               math.log(growth[1]["cpu_time_per_step"] / growth[0]["cpu_time_per_step"])
+                               / math.log(cells[1] / cells[0]), rtol=1e-9)
