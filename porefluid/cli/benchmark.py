@@ -81,7 +81,8 @@ def _suite(args) -> int:
     for r in suite["rows"]:
         if r["deep_steps"]:
             print(f"  {r['label']}: {r['deep_steps']} steps deeper than D/2 "
-                  f"(to {r['max_penetration_diameters']:.2f} D), each {_fmt(r['deep_step_over_shallow_step'])} x a step above D/2")
+                  f"(to {r['max_penetration_diameters']:.2f} D), each "
+                  f"{_fmt(r['deep_step_over_shallow_step'])} x a step above D/2")
         if r["peak_factor_bytes"] == r["peak_factor_bytes"]:  # not nan: the cut operator's factor cache
             print(f"  {r['label']}: cached factors at most {r['peak_factor_bytes'] / 2**20:.1f} MiB")
     print(f"  FiPy eq.solve per step / porefluid step ({first['label']}): "
