@@ -462,26 +462,28 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
         previous_fields = dict(zip(memory.members, memory.fields))
         older_fields = dict(zip(memory.older_members, memory.older_fields))
         oldest_fields = dict(zip(memory.oldest_members, memory.oldest_fields))
-        fields = []
-        for member in ops.members:
-            if (member in previous_fields and member in older_fields and member in oldest_fields
-                    and memory.last_step and memory.older_step):
-                # Quadratic extrapolation in time (Lagrange through the member's last three fields):
-                # the field moves smoothly while the sphere stays in the lattice interval, and a
-                # closer start is an iteration less.
+        def extrapolated(key):
+            """The field of operator ``key`` extrapolated in time through its last three, two or one fields."""
+            if key in older_fields and key in oldest_fields and memory.last_step and memory.older_step:
+                # Quadratic (Lagrange through the last three fields): the field moves smoothly while the
+                # sphere stays in the lattice interval, and a closer start is an iteration less.
                 h1, h2 = memory.last_step, memory.older_step
                 w0 = (dt + h1) * (dt + h1 + h2) / (h1 * (h1 + h2))
                 w1 = -dt * (dt + h1 + h2) / (h1 * h2)
                 w2 = dt * (dt + h1) / ((h1 + h2) * h2)
-                fields.append(w0 * previous_fields[member] + w1 * older_fields[member]
-                              + w2 * oldest_fields[member])
-            elif member in previous_fields and member in older_fields and memory.last_step:
-                # Linear extrapolation in time of the member's own field.
+                return w0 * previous_fields[key] + w1 * older_fields[key] + w2 * oldest_fields[key]
+            if key in older_fields and memory.last_step:
                 ratio = dt / memory.last_step
-                fields.append(previous_fields[member] + ratio * (previous_fields[member] - older_fields[member]))
-            elif member in previous_fields:
-                fields.append(previous_fields[member].copy())
+                return previous_fields[key] + ratio * (previous_fields[key] - older_fields[key])
+            return previous_fields[key].copy()
+
+        fields = []
+        for member in ops.members:
+            if member in previous_fields:
+                fields.append(extrapolated(member))
             elif previous_fields and member is not None and member[0] == "lattice":
+                # A lattice position new to the iteration: its nearest neighbour's last field (moving that
+                # on in time, too, was measured to save nothing).
                 nearest = min(previous_fields, key=lambda m: abs(m[1] - member[1]) if m and m[0] == "lattice"
                               else math.inf)
                 fields.append(previous_fields[nearest].copy())
