@@ -217,27 +217,40 @@ class Source:
         return full
 
 
-def contact_state(problem: DiscreteProblem, geometry: Geometry, pressure: np.ndarray):
+def _surface(problem: DiscreteProblem, geometry: Geometry):
+    """The cells the sphere's surface crosses (a few hundred of the grid's), their projected areas, kept."""
+    surface = geometry.derived.get("surface")
+    if surface is None:
+        projected = geometry.cover.projected.ravel()
+        cells = np.flatnonzero(projected)
+        projected = projected[cells]
+        leading = np.maximum(projected, 0.0)
+        if not leading.sum() > 0.0:
+            # No contact: the pressure of the axis' top cell stands in for the contact pressure.
+            cells, projected, leading = problem.grid.top_cells[:1], np.zeros(1), np.zeros(1)
+        surface = (cells, projected, leading, leading.sum(), problem.geostatic_stress[cells])
+        geometry.derived["surface"] = surface
+    return surface
+
+
+def surface_cells(problem: DiscreteProblem, geometry: Geometry) -> np.ndarray:
+    """The cells whose pressure :func:`contact_state` reads."""
+    return _surface(problem, geometry)[0]
+
+
+def contact_state(problem: DiscreteProblem, geometry: Geometry, pressure: np.ndarray, on_surface: bool = False):
     """(P_c, F_P, sigma'_c, s) on the sphere's leading surface.
 
     The pressure's average, its force on the wetted surface (up positive), the
     grains' effective stress averaged there (None with the flat punch), and the
     share of their geostatic stress the grains still carry there (1 when they
-    carry it all or more, 0 when the pore pressure carries it).
+    carry it all or more, 0 when the pore pressure carries it).  ``pressure``
+    is per cell, or with ``on_surface`` only at :func:`surface_cells`.
     """
-    surface = geometry.derived.get("surface")
-    if surface is None:
-        # Only the cells the sphere's surface crosses take part: a few hundred of the grid's cells.
-        projected = geometry.cover.projected.ravel()
-        cells = np.flatnonzero(projected)
-        projected = projected[cells]
-        leading = np.maximum(projected, 0.0)
-        surface = (cells, projected, leading, leading.sum(), problem.geostatic_stress[cells])
-        geometry.derived["surface"] = surface
-    cells, projected, leading, total, geostatic_cells = surface
+    cells, projected, leading, total, geostatic_cells = _surface(problem, geometry)
+    p = pressure if on_surface else pressure[cells]
     if total <= 0.0:
-        return float(pressure[problem.grid.top_cells[0]]), 0.0, (0.0 if problem.moving_sphere else None), 1.0
-    p = pressure[cells]
+        return float(p[0]), 0.0, (0.0 if problem.moving_sphere else None), 1.0
     contact = float(leading @ p / total)
     force = 2.0 * math.pi * float(projected @ p)
     effective, share = None, 1.0
@@ -497,9 +510,20 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
             pen = (pen_old + dt * u_trial) / c1
             return pen, sum(w * f for w, f in zip(ops.weights(pen), fields_trial))
 
-        def newton_residual(u_trial: float, pen: float, geometry: Geometry, pressure: np.ndarray):
-            # The sphere feels the pressure the fluid can sustain (held at its cavitation bound).
-            contact, force, effective, share = contact_state(problem, geometry, clip_to_bound(problem, pressure)[0])
+        def newton_residual(u_trial: float, fields_trial, geometry: Geometry):
+            # Newton's law reads the pressure on the sphere's surface only: it is formed there alone, at
+            # the trial penetration's weights, and held at the fluid's cavitation bound (a state below the
+            # bound elsewhere is judged once, on the converged field).
+            pen = (pen_old + dt * u_trial) / c1
+            cells = surface_cells(problem, geometry)
+            p = sum(w * f[cells] for w, f in zip(ops.weights(pen), fields_trial))
+            bound = problem.minimum_pressure[cells]
+            if np.any(p < bound):
+                if problem.model.cavitation == "error":
+                    full = sum(w * f for w, f in zip(ops.weights(pen), fields_trial))
+                    clip_to_bound(problem, full)  # raises, with the worst cell (unless only off the surface)
+                p = np.maximum(p, bound)
+            contact, force, effective, share = contact_state(problem, geometry, p, on_surface=True)
             acc = problem.gravity - law.force(pen, u_trial, geometry.contact_radius, contact, force,
                                               scene.diameter, effective, share) / scene.mass
             return c1 * u_trial - speed_old - dt * acc
@@ -544,8 +568,9 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
         for iteration in range(1, num.max_closure_iterations + 1):
             geometry, source = state["geometry"], state["source"]
             # -d(V S)/dP in the operator's own bed (the mean's, with two operators).
+            # (only the stiff modes' factors and the undrained form's local solve read it)
             stiffness = (source.scatter(state["stiffness_active"], beds[0])
-                         if closure else None)
+                         if closure and (carries_closure or form == "undrained") else None)
             if carries_closure and (memory.closure_diagonal is None or not ops.factored()):
                 # A factor must be made anyway (a new lattice position, a new step, the exact operator
                 # of this step): it carries the closure's current diagonal rather than an old one.
@@ -566,11 +591,10 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
                 # Newton's law along the pressure's response, R_U(u + s, P + s dP/dU) = 0; its slope by a
                 # difference (the cover is taken at u: it moves by dt epsilon / c1, far below a cell).
                 moved = [f + c for f, c in zip(fields, corrections)]
-                pen_0, pressure_0 = pressure_at(u, moved)
-                r0 = newton_residual(u, pen_0, geometry, pressure_0)
+                r0 = newton_residual(u, moved, geometry)
                 epsilon = max(1e-7 * scene.impact_speed, 1e-12)
-                pen_e, pressure_e = pressure_at(u + epsilon, [f + epsilon * g for f, g in zip(moved, response)])
-                slope = (newton_residual(u + epsilon, pen_e, geometry, pressure_e) - r0) / epsilon
+                perturbed = [f + epsilon * g for f, g in zip(moved, response)]
+                slope = (newton_residual(u + epsilon, perturbed, geometry) - r0) / epsilon
                 step_u = -r0 / slope if slope != 0.0 else 0.0
             steps = [c + step_u * g for c, g in zip(corrections, response)] if coupled else corrections
             length = 1.0

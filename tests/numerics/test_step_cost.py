@@ -119,3 +119,20 @@ def test_incremental_anderson_mixing_is_the_least_squares_mix():
         # (the mixer solves lightly regularised normal equations: 1e-10 of the diagonal)
         np.testing.assert_allclose(np.concatenate([*mixed, [u_mixed]]), expected, rtol=1e-8, atol=1e-9)
         fields, u = mixed, u_mixed
+
+
+def test_newtons_law_reads_the_same_contact_from_the_surface_cells_alone():
+    from porefluid.numerics.problem import DiscreteProblem
+    from porefluid.scenario import resolve
+
+    problem = DiscreteProblem(resolve(load_scenario(SCENARIOS / "dense_water.toml", DENSE)))
+    pressure = np.random.default_rng(3).standard_normal(problem.grid.n_cells) * 1e4
+    for penetration in (0.0, 0.001, 0.004):
+        geometry = problem.geometry(penetration)
+        cells = cs.surface_cells(problem, geometry)
+        assert len(cells) < 0.1 * problem.grid.n_cells
+        full = cs.contact_state(problem, geometry, pressure)
+        surface = cs.contact_state(problem, geometry, pressure[cells], on_surface=True)
+        np.testing.assert_allclose(surface, full, rtol=1e-12)
+    # No contact: the axis' top cell stands in, as before.
+    assert cs.contact_state(problem, problem.geometry(0.0), pressure)[0] == pressure[problem.grid.top_cells[0]]
