@@ -10,9 +10,16 @@ pressure equation of each operator in use and Newton's law in BDF form::
 
 A chord--Newton iteration drives both to zero: the pressure block with a
 factor of (c1/dt) M + K [+ diag(-V dS/dP), refreshed when the dilatancy
-closure makes the iteration slow], Newton's law through the pressure's linear
-response to U (a second right-hand side, solved once a step), so the coupling
-is fully implicit at a few solves a step.
+closure makes the iteration contract slower than 0.5], Newton's law through
+the pressure's linear response to U (a second right-hand side, solved only
+when the factors change, and kept from step to step), Anderson mixing of the
+last iterates, so the coupling is fully implicit at a few solves a step.
+
+What keeps a step cheap: the iteration starts from a quadratic extrapolation
+in time of the speed and of each operator's field; it stops once the error
+left, estimated from the last contraction, is below the tolerances (usually
+after the second iteration); and a factor that must be made anyway (a new
+lattice position) takes the closure's current diagonal.
 """
 
 from __future__ import annotations
@@ -32,14 +39,19 @@ logger = logging.getLogger(__name__)
 #: Newton iterations of the per-cell packing update, and their tolerance on ln(phi).
 PACKING_ITERATIONS = 50
 PACKING_TOLERANCE = 1e-14
-#: A chord iteration whose correction shrinks by less than this factor asks for fresh factors.
-SLOW_CONTRACTION = 0.1
+#: A chord iteration whose correction shrinks by less than this factor asks for fresh factors.  A
+#: factorisation costs some 30-60 triangular solves (6k-20k cells), a contraction of 0.5 with Anderson mixing
+#: about one solve a decade more than fresh factors: refreshing any sooner costs more than it saves.
+SLOW_CONTRACTION = 0.5
 #: Fresh factors a step may ask for before the iteration gives up.
 MAX_REFRESHES = 8
 #: Halvings of a Newton step the backtracking tries.
 LINE_SEARCH_HALVINGS = 8
 #: Iterates the Anderson mixing remembers.
 ANDERSON_DEPTH = 3
+#: A contraction above this is too slow to estimate the remaining error from (the last correction must then
+#: itself be below the tolerance).
+ESTIMATE_CONTRACTION = 0.5
 #: Iterations the lattice (factors without the closure) gets before the closure goes into the factors.
 LATTICE_PATIENCE = 12
 #: Steps in the stiff mode before the lattice is tried again.
@@ -83,8 +95,13 @@ class SolverMemory:
     fields: list = field(default_factory=list)
     older_members: tuple = ()
     older_fields: list = field(default_factory=list)
+    oldest_members: tuple = ()
+    oldest_fields: list = field(default_factory=list)
     last_step: float = 0.0
-    refreshes: int = 0             # factor rebuilds for the closure, over the run
+    older_step: float = 0.0
+    response: list = field(default_factory=list)   # the fields' response to U, and the factors it is of
+    response_key: tuple = ()
+    refreshes: int = 0             # factors made with the closure's diagonal, over the run
     stiff_steps: int = 0           # steps whose closure needed its diagonal in the factors
     steps_since_stiff: int = 0
 
@@ -116,18 +133,24 @@ class Source:
     """The pore-pressure source V S of one trial state (per cell) and its derivatives."""
 
     def __init__(self, problem: DiscreteProblem, geometry: Geometry, speed: float, dt: float, coefficients,
-                 history: History):
+                 history: History, remainder: np.ndarray | None = None, guess: np.ndarray | None = None):
         medium, model = problem.scene.medium, problem.model
         self.problem = problem
-        volumes = problem.grid.cell_volumes
-        open_fraction = 1.0 - geometry.cover.cells.ravel() if problem.moving_sphere else np.ones_like(volumes)
-        self.active = np.flatnonzero(geometry.zone > 0.0)
+        parts = geometry.derived.get("source")
+        if parts is None:
+            # The active cells and their share of sheared bed depend on the geometry alone.
+            volumes = problem.grid.cell_volumes
+            open_fraction = 1.0 - geometry.cover.cells.ravel() if problem.moving_sphere else np.ones_like(volumes)
+            idx = np.flatnonzero(geometry.zone > 0.0)
+            parts = (idx, volumes[idx] * open_fraction[idx],
+                     np.minimum(geometry.zone[idx] / np.maximum(open_fraction[idx], 1e-300), 1.0))
+            geometry.derived["source"] = parts
+        self.active, self.bed_volume, sheared_share = parts
         idx = self.active
-        self.bed_volume = volumes[idx] * open_fraction[idx]
         a = geometry.contact_radius
         rate = problem.shape_factor * abs(speed) / a if a > 0.0 else 0.0
         # gammadot averaged over each cell's bed: N |U| / a x (sheared volume / bed volume).
-        self.shear_rate = rate * np.minimum(geometry.zone[idx] / np.maximum(open_fraction[idx], 1e-300), 1.0)
+        self.shear_rate = rate * sheared_share
         self.speed = speed
         self.alpha = model.dilatancy_constant
         self.evolving = model.packing_evolution
@@ -139,8 +162,11 @@ class Source:
         self.collisional_stress = (problem.collisional_density * self.shear_rate + medium.viscosity) * self.shear_rate
         self.dt, (self.c1, c2, c3) = dt, coefficients
         if self.evolving:
-            self.remainder = c2 * history.log_packing - (c3 * history.previous_log_packing if c3 else 0.0)
-            self._guess = history.log_packing[idx].copy()
+            # ``remainder`` and ``guess`` may be handed in: the first is the same for every trial state of a
+            # step, and the last trial state's ln(phi) is a closer start than the last step's.
+            self.remainder = (remainder if remainder is not None else
+                              c2 * history.log_packing - (c3 * history.previous_log_packing if c3 else 0.0))
+            self._guess = guess if guess is not None and len(guess) == len(idx) else history.log_packing[idx].copy()
 
     def evaluate(self, pressure: np.ndarray):
         """(S, -dS/dP, dS/dU, ln(phi)) on the active cells, per unit volume of bed (ln(phi) None if frozen)."""
@@ -191,26 +217,47 @@ class Source:
         return full
 
 
-def contact_state(problem: DiscreteProblem, geometry: Geometry, pressure: np.ndarray):
+def _surface(problem: DiscreteProblem, geometry: Geometry):
+    """The cells the sphere's surface crosses (a few hundred of the grid's), their projected areas, kept."""
+    surface = geometry.derived.get("surface")
+    if surface is None:
+        projected = geometry.cover.projected.ravel()
+        cells = np.flatnonzero(projected)
+        projected = projected[cells]
+        leading = np.maximum(projected, 0.0)
+        if not leading.sum() > 0.0:
+            # No contact: the pressure of the axis' top cell stands in for the contact pressure.
+            cells, projected, leading = problem.grid.top_cells[:1], np.zeros(1), np.zeros(1)
+        surface = (cells, projected, leading, leading.sum(), problem.geostatic_stress[cells])
+        geometry.derived["surface"] = surface
+    return surface
+
+
+def surface_cells(problem: DiscreteProblem, geometry: Geometry) -> np.ndarray:
+    """The cells whose pressure :func:`contact_state` reads."""
+    return _surface(problem, geometry)[0]
+
+
+def contact_state(problem: DiscreteProblem, geometry: Geometry, pressure: np.ndarray, on_surface: bool = False):
     """(P_c, F_P, sigma'_c, s) on the sphere's leading surface.
 
     The pressure's average, its force on the wetted surface (up positive), the
     grains' effective stress averaged there (None with the flat punch), and the
     share of their geostatic stress the grains still carry there (1 when they
-    carry it all or more, 0 when the pore pressure carries it).
+    carry it all or more, 0 when the pore pressure carries it).  ``pressure``
+    is per cell, or with ``on_surface`` only at :func:`surface_cells`.
     """
-    projected = geometry.cover.projected.ravel()
-    leading = np.maximum(projected, 0.0)
-    total = leading.sum()
+    cells, projected, leading, total, geostatic_cells = _surface(problem, geometry)
+    p = pressure if on_surface else pressure[cells]
     if total <= 0.0:
-        return float(pressure[problem.grid.top_cells[0]]), 0.0, (0.0 if problem.moving_sphere else None), 1.0
-    contact = float(leading @ pressure / total)
-    force = 2.0 * math.pi * float(projected @ pressure)
+        return float(p[0]), 0.0, (0.0 if problem.moving_sphere else None), 1.0
+    contact = float(leading @ p / total)
+    force = 2.0 * math.pi * float(projected @ p)
     effective, share = None, 1.0
     if problem.moving_sphere:
         # The overburden where the surface is, less the pore pressure there (the grains cannot pull).
-        geostatic = float(leading @ problem.geostatic_stress / total)
-        stress = problem.geostatic_stress - pressure if problem.model.lithostatic_stress else -pressure
+        geostatic = float(leading @ geostatic_cells / total)
+        stress = geostatic_cells - p if problem.model.lithostatic_stress else -p
         effective = float(leading @ np.maximum(stress, 0.0) / total)
         share = effective / geostatic if geostatic > 0.0 else 1.0
     return contact, force, effective, share
@@ -297,10 +344,20 @@ class Operators:
         cut = self.problem.cut
         if cut is not None:
             carries = self.mode != "lattice"
+            if carries and not cut.has_factor(member, self.weight, self.memory.closure_tag):
+                self.memory.refreshes += 1
             extra = self.memory.closure_diagonal if carries else None
             lu = cut.factor(member, self.weight, extra, self.memory.closure_tag if carries else 0)
             return cut.solve(lu, rhs)
         return self.problem.disc.solve(rhs, self.weight, closed)
+
+    def factored(self) -> bool:
+        """Whether every member's factor (with the closure's current diagonal where it carries one) is cached."""
+        cut = self.problem.cut
+        if cut is None or self.form == "undrained":
+            return True
+        tag = self.memory.closure_tag if self.mode != "lattice" else 0
+        return all(cut.has_factor(m, self.weight, tag) for m in self.members)
 
     def correct(self, residuals, closed, stiffness):
         """Chord corrections of the members' fields for residuals (each (n,) or (n, m))."""
@@ -310,7 +367,9 @@ class Operators:
         """Make the closure's factor carry its current diagonal."""
         self.memory.closure_diagonal = stiffness.copy()
         self.memory.closure_tag += 1
-        self.memory.refreshes += 1
+        if self.problem.cut is not None:
+            # Factors with an older diagonal are never asked for again: free them now (bounded memory).
+            self.problem.cut.drop_factors(before_tag=self.memory.closure_tag)
 
 
 class AndersonMixer:
@@ -319,36 +378,67 @@ class AndersonMixer:
     Keeps the last ``depth`` iterates' updates g_k = G(x_k) - x_k and returns
     the combination of the G(x_k) whose combined update is smallest in the
     least-squares sense (Walker & Ni, SIAM J. Numer. Anal. 49, 1715, 2011).
+    Only the differences of successive images and updates are kept, and the
+    Gram matrix of the update differences grows by one row a call: a mix costs
+    a few passes over the fields, not a copy of the whole history.
     """
 
     def __init__(self, depth: int):
         self.depth = depth
-        self.points: list[np.ndarray] = []
-        self.updates: list[np.ndarray] = []
+        self.last_image: np.ndarray | None = None
+        self.last_update: np.ndarray | None = None
+        self.image_differences: list[np.ndarray] = []
+        self.update_differences: list[np.ndarray] = []
+        self.gram = np.zeros((0, 0))
 
     def mix(self, u: float, fields, corrections, step_u: float):
         image = np.concatenate([*fields, [u]])               # G(x_k)
         update = np.concatenate([*corrections, [0.0]])        # g_k (the speed's is in the fields' response)
-        self.points.append(image)
-        self.updates.append(update)
-        if len(self.points) > self.depth + 1:
-            self.points.pop(0)
-            self.updates.pop(0)
-        if len(self.points) < 2:
+        if self.last_image is None:
+            self.last_image, self.last_update = image, update
             return u, fields
-        g = np.array(self.updates)
-        differences = (g[1:] - g[:-1]).T
+        self.image_differences.append(image - self.last_image)
+        difference = update - self.last_update
+        self.update_differences.append(difference)
+        self.last_image, self.last_update = image, update
+        row = np.array([difference @ d for d in self.update_differences])
+        gram = np.zeros((len(row), len(row)))
+        gram[:-1, :-1] = self.gram
+        gram[-1], gram[:, -1] = row, row
+        if len(self.update_differences) > self.depth:
+            self.image_differences.pop(0)
+            self.update_differences.pop(0)
+            gram = gram[1:, 1:]
+        self.gram = gram
         # The normal equations of the small least-squares problem (a few columns), lightly regularised.
-        normal = differences.T @ differences
+        normal = gram.copy()
         normal[np.diag_indices_from(normal)] *= 1.0 + 1e-10
         try:
-            gamma = np.linalg.solve(normal, differences.T @ g[-1])
+            gamma = np.linalg.solve(normal, np.array([d @ update for d in self.update_differences]))
         except np.linalg.LinAlgError:
             return u, fields
-        images = np.array(self.points)
-        mixed = images[-1] - (images[1:] - images[:-1]).T @ gamma
+        mixed = image.copy()
+        for g, d in zip(gamma, self.image_differences):
+            mixed -= g * d
         n = len(fields[0])
         return float(mixed[-1]), [mixed[k * n:(k + 1) * n] for k in range(len(fields))]
+
+
+def remaining_error(change: float, previous: float) -> float:
+    """The distance still to go to a fixed point after a change of this size, from the last contraction.
+
+    A linearly converging iteration whose changes shrink by theta = change / previous is
+    still about theta / (1 - theta) x change away (Hairer & Wanner, Solving ODEs II, IV.8):
+    a test on this, rather than on the last change itself, stops one iteration earlier once
+    the iteration contracts fast, at the same error.  Infinite when it does not contract
+    fast enough to tell (above :data:`ESTIMATE_CONTRACTION`).
+    """
+    if change == 0.0:
+        return 0.0
+    if not previous > 0.0 or not math.isfinite(previous):
+        return math.inf
+    theta = change / previous
+    return change * theta / (1.0 - theta) if theta <= ESTIMATE_CONTRACTION else math.inf
 
 
 def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acceleration_now: float,
@@ -373,24 +463,40 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
         # A contact a few cells wide changes too much between lattice positions to interpolate.
         mode = "exact"
     old = c2 * history.pressure - (c3 * history.previous_pressure if c3 else 0.0)
+    remainder = (c2 * history.log_packing - (c3 * history.previous_log_packing if c3 else 0.0)
+                 if problem.model.packing_evolution else None)
     tolerance_u = num.coupling_tolerance * scene.impact_speed
 
     def attempt(mode: str):
         """The chord--Newton iteration with the operators of one mode; None if the lattice is too soft."""
-        ops = Operators(problem, (pen_old + dt * u_start) / c1, weight, form, memory, mode)
+        ops = Operators(problem, (pen_old + dt * u_explicit) / c1, weight, form, memory, mode)
         # Warm start: a member's own last field where it was in use, else its nearest neighbour's
         # (the lattice moved on by one position), else the last pressure.
         previous_fields = dict(zip(memory.members, memory.fields))
         older_fields = dict(zip(memory.older_members, memory.older_fields))
+        oldest_fields = dict(zip(memory.oldest_members, memory.oldest_fields))
+        def extrapolated(key):
+            """The field of operator ``key`` extrapolated in time through its last three, two or one fields."""
+            if key in older_fields and key in oldest_fields and memory.last_step and memory.older_step:
+                # Quadratic (Lagrange through the last three fields): the field moves smoothly while the
+                # sphere stays in the lattice interval, and a closer start is an iteration less.
+                h1, h2 = memory.last_step, memory.older_step
+                w0 = (dt + h1) * (dt + h1 + h2) / (h1 * (h1 + h2))
+                w1 = -dt * (dt + h1 + h2) / (h1 * h2)
+                w2 = dt * (dt + h1) / ((h1 + h2) * h2)
+                return w0 * previous_fields[key] + w1 * older_fields[key] + w2 * oldest_fields[key]
+            if key in older_fields and memory.last_step:
+                ratio = dt / memory.last_step
+                return previous_fields[key] + ratio * (previous_fields[key] - older_fields[key])
+            return previous_fields[key].copy()
+
         fields = []
         for member in ops.members:
-            if member in previous_fields and member in older_fields and memory.last_step:
-                # Linear extrapolation in time of the member's own field.
-                ratio = dt / memory.last_step
-                fields.append(previous_fields[member] + ratio * (previous_fields[member] - older_fields[member]))
-            elif member in previous_fields:
-                fields.append(previous_fields[member].copy())
+            if member in previous_fields:
+                fields.append(extrapolated(member))
             elif previous_fields and member is not None and member[0] == "lattice":
+                # A lattice position new to the iteration: its nearest neighbour's last field (moving that
+                # on in time, too, was measured to save nothing).
                 nearest = min(previous_fields, key=lambda m: abs(m[1] - member[1]) if m and m[0] == "lattice"
                               else math.inf)
                 fields.append(previous_fields[nearest].copy())
@@ -404,23 +510,42 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
             pen = (pen_old + dt * u_trial) / c1
             return pen, sum(w * f for w, f in zip(ops.weights(pen), fields_trial))
 
-        def newton_residual(u_trial: float, pen: float, geometry: Geometry, pressure: np.ndarray):
-            # The sphere feels the pressure the fluid can sustain (held at its cavitation bound).
-            contact, force, effective, share = contact_state(problem, geometry, clip_to_bound(problem, pressure)[0])
+        def newton_residual(u_trial: float, fields_trial, geometry: Geometry):
+            # Newton's law reads the pressure on the sphere's surface only: it is formed there alone, at
+            # the trial penetration's weights, and held at the fluid's cavitation bound (a state below the
+            # bound elsewhere is judged once, on the converged field).
+            pen = (pen_old + dt * u_trial) / c1
+            cells = surface_cells(problem, geometry)
+            p = sum(w * f[cells] for w, f in zip(ops.weights(pen), fields_trial))
+            bound = problem.minimum_pressure[cells]
+            if np.any(p < bound):
+                if problem.model.cavitation == "error":
+                    full = sum(w * f for w, f in zip(ops.weights(pen), fields_trial))
+                    clip_to_bound(problem, full)  # raises, with the worst cell (unless only off the surface)
+                p = np.maximum(p, bound)
+            contact, force, effective, share = contact_state(problem, geometry, p, on_surface=True)
             acc = problem.gravity - law.force(pen, u_trial, geometry.contact_radius, contact, force,
                                               scene.diameter, effective, share) / scene.mass
             return c1 * u_trial - speed_old - dt * acc
+
+        # What every trial state of the step shares: each operator's storage term and bed.
+        stored = [ops.storage(m) * old / dt if weight else 0.0 for m in ops.members]
+        beds = [ops.bed_volume(m) for m in ops.members]
+        last_packing = [None]
 
         def evaluate(u_trial: float, fields_trial):
             """Everything at a trial state: its geometry, source and the operators' residuals."""
             pen, pressure = pressure_at(u_trial, fields_trial)
             geometry = problem.geometry(pen)
-            source = Source(problem, geometry, u_trial, dt, coefficients, history)
-            rate, stiffness_active, by_speed_active, _ = source.evaluate(pressure)
+            source = Source(problem, geometry, u_trial, dt, coefficients, history, remainder, last_packing[0])
+            rate, stiffness_active, by_speed_active, log_active = source.evaluate(pressure)
+            last_packing[0] = log_active
             # Each operator takes the source in its own bed (a cell its sphere covers gets none).
-            residuals = [(ops.storage(m) * old / dt if weight else 0.0) + source.scatter(rate, ops.bed_volume(m))
-                         - ops.apply(m, f, closed_of(geometry)) for m, f in zip(ops.members, fields_trial)]
-            bed = geometry.cover.cells.ravel() < 1.0
+            residuals = [s + source.scatter(rate, b) - ops.apply(m, f, closed_of(geometry))
+                         for m, f, s, b in zip(ops.members, fields_trial, stored, beds)]
+            bed = geometry.derived.get("bed")
+            if bed is None:
+                bed = geometry.derived["bed"] = np.flatnonzero(geometry.cover.cells.ravel() < 1.0)
             norm = max(float(np.linalg.norm(r[bed])) for r in residuals)
             return dict(pen=pen, geometry=geometry, source=source, stiffness_active=stiffness_active,
                         by_speed_active=by_speed_active, residuals=residuals, norm=norm, bed=bed)
@@ -429,25 +554,36 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
             return geometry.cover.axial[-1] if problem.cut is None else None
 
         state = evaluate(u, fields)
-        response, previous_correction, refreshes = None, math.inf, 0
+        response, previous_correction, previous_step_u, refreshes = None, math.inf, math.inf, 0
+        def response_key():
+            return ops.members, weight, memory.closure_tag if mode != "lattice" else 0
+
+        if memory.response_key == response_key():
+            # The last step's response to U through the same factors: the speed's Newton step needs only
+            # its direction, which changes little from one step to the next (measured: the same iterations,
+            # a second right-hand side less a step).
+            response = memory.response
         mixer = AndersonMixer(ANDERSON_DEPTH)
         carries_closure = closure and mode != "lattice"
         for iteration in range(1, num.max_closure_iterations + 1):
             geometry, source = state["geometry"], state["source"]
             # -d(V S)/dP in the operator's own bed (the mean's, with two operators).
-            stiffness = (source.scatter(state["stiffness_active"], ops.bed_volume(ops.members[0]))
-                         if closure else None)
-            if carries_closure and (mode == "exact" and iteration == 1 or memory.closure_diagonal is None):
+            # (only the stiff modes' factors and the undrained form's local solve read it)
+            stiffness = (source.scatter(state["stiffness_active"], beds[0])
+                         if closure and (carries_closure or form == "undrained") else None)
+            if carries_closure and (memory.closure_diagonal is None or not ops.factored()):
+                # A factor must be made anyway (a new lattice position, a new step, the exact operator
+                # of this step): it carries the closure's current diagonal rather than an old one.
                 ops.refresh(stiffness)
                 response = None
             closed = closed_of(geometry)
             residuals = state["residuals"]
             if coupled and response is None:
-                # The pressure's linear response to U, solved beside the correction (once a factor).
-                both = ops.correct([np.column_stack([r, source.scatter(state["by_speed_active"],
-                                                                       ops.bed_volume(m))])
-                                    for m, r in zip(ops.members, residuals)], closed, stiffness)
+                # The pressure's linear response to U, solved beside the correction (once a set of factors).
+                both = ops.correct([np.column_stack([r, source.scatter(state["by_speed_active"], b)])
+                                    for b, r in zip(beds, residuals)], closed, stiffness)
                 corrections, response = [b[:, 0] for b in both], [b[:, 1] for b in both]
+                memory.response, memory.response_key = response, response_key()
             else:
                 corrections = ops.correct(residuals, closed, stiffness)
             step_u = 0.0
@@ -455,25 +591,35 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
                 # Newton's law along the pressure's response, R_U(u + s, P + s dP/dU) = 0; its slope by a
                 # difference (the cover is taken at u: it moves by dt epsilon / c1, far below a cell).
                 moved = [f + c for f, c in zip(fields, corrections)]
-                pen_0, pressure_0 = pressure_at(u, moved)
-                r0 = newton_residual(u, pen_0, geometry, pressure_0)
+                r0 = newton_residual(u, moved, geometry)
                 epsilon = max(1e-7 * scene.impact_speed, 1e-12)
-                pen_e, pressure_e = pressure_at(u + epsilon, [f + epsilon * g for f, g in zip(moved, response)])
-                slope = (newton_residual(u + epsilon, pen_e, geometry, pressure_e) - r0) / epsilon
+                perturbed = [f + epsilon * g for f, g in zip(moved, response)]
+                slope = (newton_residual(u + epsilon, perturbed, geometry) - r0) / epsilon
                 step_u = -r0 / slope if slope != 0.0 else 0.0
             steps = [c + step_u * g for c, g in zip(corrections, response)] if coupled else corrections
             length = 1.0
             if carries_closure:
                 # Backtracking: the closure is steep where the grains lose contact, and a full
                 # Newton step can overshoot across it; accept the first step that lowers the residual.
-                for _ in range(LINE_SEARCH_HALVINGS):
+                # First the Anderson mix of the full step (the factor's closure diagonal is a few steps old,
+                # and mixing makes up for it as in the lattice mode); if it does not lower the residual, the
+                # plain step, halved until it does, and the mixing starts afresh.
+                mixed_u, mixed = mixer.mix(u + step_u, [f + d for f, d in zip(fields, steps)], corrections, step_u)
+                trial = evaluate(mixed_u, mixed)
+                if trial["norm"] <= state["norm"] * (1.0 - 1e-4) or trial["norm"] == 0.0:
+                    u, fields, state = mixed_u, mixed, trial
+                else:
+                    mixer = AndersonMixer(ANDERSON_DEPTH)
+                    trial = None
+                for _ in range(LINE_SEARCH_HALVINGS if trial is None else 0):
                     trial = evaluate(u + length * step_u, [f + length * d for f, d in zip(fields, steps)])
                     if trial["norm"] <= state["norm"] * (1.0 - 1e-4 * length) or trial["norm"] == 0.0:
                         break
                     length *= 0.5
-                u += length * step_u
-                fields = [f + length * d for f, d in zip(fields, steps)]
-                state = trial
+                if trial is not state:
+                    u += length * step_u
+                    fields = [f + length * d for f, d in zip(fields, steps)]
+                    state = trial
             else:
                 u += step_u
                 fields = [f + d for f, d in zip(fields, steps)]
@@ -488,7 +634,12 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
             correction = length * max(float(np.max(np.abs(c[bed]))) for c in corrections) / scale
             logger.debug("%s iteration %d: correction %.3g, U step %.3g, step length %g, residual %.3g",
                          mode, iteration, correction, step_u, length, state["norm"])
-            if abs(length * step_u) <= tolerance_u and (not closure or correction <= num.closure_tolerance):
+            change_u = abs(length * step_u)
+            if change_u <= tolerance_u and (not closure or correction <= num.closure_tolerance):
+                return ops, u, fields, iteration, stiffness
+            if (iteration > 1 and remaining_error(change_u, previous_step_u) <= tolerance_u
+                    and (not closure or remaining_error(correction, previous_correction) <= num.closure_tolerance)):
+                # Contracting fast: the error left is below the tolerance already (one solve saved).
                 return ops, u, fields, iteration, stiffness
             if closure and mode == "lattice" and iteration >= LATTICE_PATIENCE:
                 return None  # too stiff for the lattice's factors: the closure must be in them
@@ -498,12 +649,20 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
                 ops.refresh(stiffness)
                 refreshes += 1
                 response = None
-            previous_correction = correction
+                mixer = AndersonMixer(ANDERSON_DEPTH)  # its iterates were of the old factor's map
+            previous_correction, previous_step_u = correction, change_u
         raise ConvergenceError(f"{scene.name}: the pressure-sphere-packing iteration did not converge in "
                               f"{num.max_closure_iterations} iterations (numerics.max_closure_iterations; "
                               f"last relative correction {correction:.2g})")
 
-    u_start = speed + dt * acceleration_now if coupled else scene.impact_speed
+    # The operators are chosen at the explicit predictor (so the discretisation does not depend on how the
+    # iteration starts); the iteration starts from the quadratic through U^{n-1}, U^n with slope a^n at t_n,
+    # whose error is O(dt^3) where the explicit one's is O(dt^2).
+    u_explicit = speed + dt * acceleration_now if coupled else scene.impact_speed
+    u_start = u_explicit
+    if coupled and previous is not None and memory.last_step > 0.0:
+        h1 = memory.last_step
+        u_start += dt * dt * (previous[1] - speed + acceleration_now * h1) / (h1 * h1)
     outcome = attempt(mode)
     if outcome is None:
         mode = "nearest"
@@ -517,12 +676,13 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
     pen = (pen_old + dt * u) / c1
     pressure, cavitating = clip_to_bound(problem, sum(w * f for w, f in zip(ops.weights(pen), fields)))
     geometry = problem.geometry(pen)
-    source = Source(problem, geometry, u, dt, coefficients, history)
+    source = Source(problem, geometry, u, dt, coefficients, history, remainder)
     _, _, _, log_active = source.evaluate(pressure)
     contact, force, effective, share = contact_state(problem, geometry, pressure)
     acc = problem.gravity - law.force(pen, u, geometry.contact_radius, contact, force, scene.diameter,
                                       effective, share) / scene.mass
-    memory.older_members, memory.older_fields = memory.members, memory.fields
+    memory.oldest_members, memory.oldest_fields = memory.older_members, memory.older_fields
+    memory.older_members, memory.older_fields, memory.older_step = memory.members, memory.fields, memory.last_step
     memory.members, memory.fields, memory.last_step = ops.members, fields, dt
     solution = PressureSolution(pressure, source.log_packing(log_active), geometry.contact_radius, contact, force,
                                 cavitating)

@@ -1,12 +1,15 @@
-"""porefluid.numerics.cut_operator: the Darcy operator with the sphere cut out, on a lattice of positions."""
+"""porefluid.numerics.cut_operator: the operator with the sphere cut out, its lattice, product, factors and cache."""
 
 import numpy as np
 import pytest
 
 from porefluid.numerics.body import sphere_cover
-from porefluid.numerics.cut_operator import LEAK, CutOperator
+from porefluid.numerics.cut_operator import FACTOR_CACHE_SIZE, FACTOR_ENTRY_BYTES, LEAK, CutOperator, factorize
 from porefluid.numerics.grid import build_grid
 from porefluid.numerics.operator import DarcyOperator
+from porefluid.numerics.problem import DiscreteProblem
+from porefluid.scenario import load_scenario, resolve
+from tests.paths import SCENARIOS
 
 D = 0.0252
 MOBILITY, STORAGE = 3.0e-8, 1.782e-10
@@ -84,3 +87,52 @@ def test_lattice_positions_and_factor_cache(grid):
     assert cut.factor(cut.member(3), 1e5, np.ones(grid.n_cells), tag=1) is not first
     cut.drop_factors(cut.member(3))
     assert cut.factor(cut.member(3), 1e5) is not first
+
+
+
+#: dense_water at D/32: the default model's cut operator.
+DENSE = ["output.snapshots=0", "output.probes=[]", "numerics.cell_size=0.0007875"]
+
+
+@pytest.fixture(scope="module")
+def dense_cut():
+    return DiscreteProblem(resolve(load_scenario(SCENARIOS / "dense_water.toml", DENSE))).cut
+
+
+def test_the_csr_product_is_the_stencil(dense_cut):
+    x = np.random.default_rng(1).standard_normal(dense_cut.grid.n_cells)
+    for k in (dense_cut.member(0), dense_cut.member(7), dense_cut.exact(0.0031)):
+        for weight in (0.0, 1.5e5):
+            expected = dense_cut.apply_stencil(k, weight, x)
+            np.testing.assert_allclose(dense_cut.apply(k, weight, x), expected, rtol=0,
+                                       atol=1e-13 * np.abs(expected).max())
+
+
+def test_a_factor_in_the_reused_ordering_solves_its_own_operator(dense_cut):
+    weight = 1.5e5
+    rng = np.random.default_rng(2)
+    dense_cut.factor(dense_cut.member(0), weight)  # the first factor fixes the ordering
+    extra = np.abs(rng.standard_normal(dense_cut.grid.n_cells)) * dense_cut.diagonal(dense_cut.member(9), weight)
+    lu = dense_cut.factor(dense_cut.member(9), weight, extra, tag=5)
+    assert lu.order is not None
+    matrix = dense_cut.matrix(dense_cut.member(9), weight, extra)
+    b = rng.standard_normal((dense_cut.grid.n_cells, 2))
+    x = dense_cut.solve(lu, b)
+    assert np.linalg.norm(matrix @ x - b) < 1e-10 * np.linalg.norm(b)
+    np.testing.assert_allclose(dense_cut.solve(lu, b[:, 0]), x[:, 0], rtol=1e-12, atol=1e-15 * np.abs(x).max())
+    assert lu.nnz == factorize(matrix).nnz  # the same fill as its own minimum-degree ordering
+
+
+def test_outdated_closure_factors_are_dropped_and_the_cache_is_bounded(dense_cut):
+    weight = 2.5e5
+    for tag in (11, 12, 13):
+        dense_cut.factor(dense_cut.member(2), weight, dense_cut.diagonal(dense_cut.member(2), weight), tag=tag)
+    dense_cut.drop_factors(before_tag=13)
+    tags = {key[2] for key in dense_cut._factors if key[1] == weight}
+    assert tags == {13}
+    for i in range(FACTOR_CACHE_SIZE + 3):
+        dense_cut.factor(dense_cut.member(i), weight)
+    assert len(dense_cut._factors) == FACTOR_CACHE_SIZE
+    largest = max(f.nnz for f in dense_cut._factors.values())
+    assert dense_cut.factor_bytes <= FACTOR_CACHE_SIZE * largest * FACTOR_ENTRY_BYTES
+    assert dense_cut.peak_factor_bytes >= dense_cut.factor_bytes
