@@ -558,10 +558,12 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
         def response_key():
             return ops.members, weight, memory.closure_tag if mode != "lattice" else 0
 
-        if memory.response_key == response_key():
+        if mode == "lattice" and memory.response_key == response_key():
             # The last step's response to U through the same factors: the speed's Newton step needs only
             # its direction, which changes little from one step to the next (measured: the same iterations,
-            # a second right-hand side less a step).
+            # a second right-hand side less a step).  Not in the stiff modes: there the line search needs a
+            # descent direction, and an old response stalls it (loose_water at D/24, t = 0.21 s: no step
+            # of 1/256 lowered the residual, with the step halved six times).
             response = memory.response
         mixer = AndersonMixer(ANDERSON_DEPTH)
         carries_closure = closure and mode != "lattice"
