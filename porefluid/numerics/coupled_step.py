@@ -43,6 +43,8 @@ PACKING_TOLERANCE = 1e-14
 #: factorisation costs some 30-60 triangular solves (6k-20k cells), a contraction of 0.5 with Anderson mixing
 #: about one solve a decade more than fresh factors: refreshing any sooner costs more than it saves.
 SLOW_CONTRACTION = 0.5
+#: The same in the stiff modes, whose factors carry the closure's diagonal: fresh factors sooner.
+STIFF_SLOW_CONTRACTION = 0.1
 #: Fresh factors a step may ask for before the iteration gives up.
 MAX_REFRESHES = 8
 #: Halvings of a Newton step the backtracking tries.
@@ -351,14 +353,6 @@ class Operators:
             return cut.solve(lu, rhs)
         return self.problem.disc.solve(rhs, self.weight, closed)
 
-    def factored(self) -> bool:
-        """Whether every member's factor (with the closure's current diagonal where it carries one) is cached."""
-        cut = self.problem.cut
-        if cut is None or self.form == "undrained":
-            return True
-        tag = self.memory.closure_tag if self.mode != "lattice" else 0
-        return all(cut.has_factor(m, self.weight, tag) for m in self.members)
-
     def correct(self, residuals, closed, stiffness):
         """Chord corrections of the members' fields for residuals (each (n,) or (n, m))."""
         return [self.solve(m, r, closed, stiffness) for m, r in zip(self.members, residuals)]
@@ -477,7 +471,8 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
         oldest_fields = dict(zip(memory.oldest_members, memory.oldest_fields))
         def extrapolated(key):
             """The field of operator ``key`` extrapolated in time through its last three, two or one fields."""
-            if key in older_fields and key in oldest_fields and memory.last_step and memory.older_step:
+            if (mode == "lattice" and key in older_fields and key in oldest_fields
+                    and memory.last_step and memory.older_step):
                 # Quadratic (Lagrange through the last three fields): the field moves smoothly while the
                 # sphere stays in the lattice interval, and a closer start is an iteration less.
                 h1, h2 = memory.last_step, memory.older_step
@@ -486,6 +481,7 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
                 w2 = dt * (dt + h1) / ((h1 + h2) * h2)
                 return w0 * previous_fields[key] + w1 * older_fields[key] + w2 * oldest_fields[key]
             if key in older_fields and memory.last_step:
+                # (the stiff modes: linear, as a quadratic overshoots where the closure bends)
                 ratio = dt / memory.last_step
                 return previous_fields[key] + ratio * (previous_fields[key] - older_fields[key])
             return previous_fields[key].copy()
@@ -554,7 +550,7 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
             return geometry.cover.axial[-1] if problem.cut is None else None
 
         state = evaluate(u, fields)
-        response, previous_correction, previous_step_u, refreshes = None, math.inf, math.inf, 0
+        response, previous_correction, previous_step_u, previous_length, refreshes = None, math.inf, math.inf, 1.0, 0
         def response_key():
             return ops.members, weight, memory.closure_tag if mode != "lattice" else 0
 
@@ -573,9 +569,9 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
             # (only the stiff modes' factors and the undrained form's local solve read it)
             stiffness = (source.scatter(state["stiffness_active"], beds[0])
                          if closure and (carries_closure or form == "undrained") else None)
-            if carries_closure and (memory.closure_diagonal is None or not ops.factored()):
-                # A factor must be made anyway (a new lattice position, a new step, the exact operator
-                # of this step): it carries the closure's current diagonal rather than an old one.
+            if carries_closure and (mode == "exact" and iteration == 1 or memory.closure_diagonal is None):
+                # The exact operator is new every step, and a first stiff step has no diagonal yet: the
+                # factor carries the closure's current one.
                 ops.refresh(stiffness)
                 response = None
             closed = closed_of(geometry)
@@ -603,16 +599,10 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
             if carries_closure:
                 # Backtracking: the closure is steep where the grains lose contact, and a full
                 # Newton step can overshoot across it; accept the first step that lowers the residual.
-                # First the Anderson mix of the full step (the factor's closure diagonal is a few steps old,
-                # and mixing makes up for it as in the lattice mode); if it does not lower the residual, the
-                # plain step, halved until it does, and the mixing starts afresh.
-                mixed_u, mixed = mixer.mix(u + step_u, [f + d for f, d in zip(fields, steps)], corrections, step_u)
-                trial = evaluate(mixed_u, mixed)
-                if trial["norm"] <= state["norm"] * (1.0 - 1e-4) or trial["norm"] == 0.0:
-                    u, fields, state = mixed_u, mixed, trial
-                else:
-                    mixer = AndersonMixer(ANDERSON_DEPTH)
-                    trial = None
+                # The stiff modes keep the plain chord step of porefluid 0.3.0 (no Anderson mixing, the
+                # refreshes and predictor below): with the lattice mode's speed-ups the iteration stalled
+                # where the grains lose contact (loose_water at D/24, t = 0.21 s).
+                trial = None
                 for _ in range(LINE_SEARCH_HALVINGS if trial is None else 0):
                     trial = evaluate(u + length * step_u, [f + length * d for f, d in zip(fields, steps)])
                     if trial["norm"] <= state["norm"] * (1.0 - 1e-4 * length) or trial["norm"] == 0.0:
@@ -639,20 +629,25 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
             change_u = abs(length * step_u)
             if change_u <= tolerance_u and (not closure or correction <= num.closure_tolerance):
                 return ops, u, fields, iteration, stiffness
-            if (iteration > 1 and remaining_error(change_u, previous_step_u) <= tolerance_u
+            if (iteration > 1 and length == 1.0 and previous_length == 1.0
+                    and remaining_error(change_u, previous_step_u) <= tolerance_u
                     and (not closure or remaining_error(correction, previous_correction) <= num.closure_tolerance)):
-                # Contracting fast: the error left is below the tolerance already (one solve saved).
+                # Contracting fast: the error left is below the tolerance already (one solve saved).  Only
+                # after full steps: a backtracked step's change is small because it was shortened, not
+                # because the iteration contracts (taken as contraction, it let loose_water's 5 cm probe
+                # ring for 25 steps at t = 0.2 s, up to 7 % above the converged value).
                 return ops, u, fields, iteration, stiffness
             if closure and mode == "lattice" and iteration >= LATTICE_PATIENCE:
                 return None  # too stiff for the lattice's factors: the closure must be in them
-            slow = iteration > 1 and correction > SLOW_CONTRACTION * previous_correction
+            contraction = SLOW_CONTRACTION if mode == "lattice" else STIFF_SLOW_CONTRACTION
+            slow = iteration > 1 and correction > contraction * previous_correction
             if slow and carries_closure and refreshes < MAX_REFRESHES:
                 # The closure has moved on since the factor was made: rebuild it with its current diagonal.
                 ops.refresh(stiffness)
                 refreshes += 1
                 response = None
                 mixer = AndersonMixer(ANDERSON_DEPTH)  # its iterates were of the old factor's map
-            previous_correction, previous_step_u = correction, change_u
+            previous_correction, previous_step_u, previous_length = correction, change_u, length
         raise ConvergenceError(f"{scene.name}: the pressure-sphere-packing iteration did not converge in "
                               f"{num.max_closure_iterations} iterations (numerics.max_closure_iterations; "
                               f"last relative correction {correction:.2g})")
