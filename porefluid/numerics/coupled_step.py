@@ -43,8 +43,6 @@ PACKING_TOLERANCE = 1e-14
 #: factorisation costs some 30-60 triangular solves (6k-20k cells), a contraction of 0.5 with Anderson mixing
 #: about one solve a decade more than fresh factors: refreshing any sooner costs more than it saves.
 SLOW_CONTRACTION = 0.5
-#: The same in the stiff modes, whose factors carry the closure's diagonal: fresh factors sooner.
-STIFF_SLOW_CONTRACTION = 0.1
 #: Fresh factors a step may ask for before the iteration gives up.
 MAX_REFRESHES = 8
 #: Halvings of a Newton step the backtracking tries.
@@ -599,9 +597,10 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
             if carries_closure:
                 # Backtracking: the closure is steep where the grains lose contact, and a full
                 # Newton step can overshoot across it; accept the first step that lowers the residual.
-                # The stiff modes keep the plain chord step of porefluid 0.3.0 (no Anderson mixing, the
-                # refreshes and predictor below): with the lattice mode's speed-ups the iteration stalled
-                # where the grains lose contact (loose_water at D/24, t = 0.21 s).
+                # The stiff modes keep the plain chord step of porefluid 0.3.0 (no Anderson mixing, a linear
+                # predictor, the exact operator's factor refreshed at its first iteration): with the lattice
+                # mode's mixing and predictor the iteration stalled where the grains lose contact
+                # (loose_water at D/24, t = 0.21 s).
                 trial = None
                 for _ in range(LINE_SEARCH_HALVINGS if trial is None else 0):
                     trial = evaluate(u + length * step_u, [f + length * d for f, d in zip(fields, steps)])
@@ -629,18 +628,19 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
             change_u = abs(length * step_u)
             if change_u <= tolerance_u and (not closure or correction <= num.closure_tolerance):
                 return ops, u, fields, iteration, stiffness
-            if (iteration > 1 and length == 1.0 and previous_length == 1.0
+            if (iteration > 1 and mode == "lattice" and form != "undrained" and length == 1.0 and previous_length == 1.0
                     and remaining_error(change_u, previous_step_u) <= tolerance_u
                     and (not closure or remaining_error(correction, previous_correction) <= num.closure_tolerance)):
                 # Contracting fast: the error left is below the tolerance already (one solve saved).  Only
-                # after full steps: a backtracked step's change is small because it was shortened, not
-                # because the iteration contracts (taken as contraction, it let loose_water's 5 cm probe
-                # ring for 25 steps at t = 0.2 s, up to 7 % above the converged value).
+                # for the lattice's chord iteration, which contracts linearly and alike in every cell: a
+                # backtracked step's change is small because it was shortened (taken as contraction, it let
+                # loose_water's 5 cm probe ring for 25 steps at t = 0.2 s, 7 % above the converged value),
+                # and the undrained form's per-cell Newton converges unevenly (the gas-state law was met to
+                # 4e-5 of its scale instead of 2e-9).
                 return ops, u, fields, iteration, stiffness
             if closure and mode == "lattice" and iteration >= LATTICE_PATIENCE:
                 return None  # too stiff for the lattice's factors: the closure must be in them
-            contraction = SLOW_CONTRACTION if mode == "lattice" else STIFF_SLOW_CONTRACTION
-            slow = iteration > 1 and correction > contraction * previous_correction
+            slow = iteration > 1 and correction > SLOW_CONTRACTION * previous_correction
             if slow and carries_closure and refreshes < MAX_REFRESHES:
                 # The closure has moved on since the factor was made: rebuild it with its current diagonal.
                 ops.refresh(stiffness)
