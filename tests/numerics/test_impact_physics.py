@@ -127,7 +127,7 @@ def test_loose_case_sinks_for_300_ms_with_its_pressure_bounded_by_the_bed(loose)
     Measured at D/24: 58 mm (2.3 D) at 300 ms, still sinking at 0.056 m/s, no solid-like
     braking (24 g at most, against 150 g dense).  The pore pressure rises to the
     grains' effective weight phi0 Delta_rho g z at the probes and not beyond: 411 Pa at
-    5 cm (weight 412 Pa), 495 Pa at 6 cm (494 Pa): the closure keeps it below what the
+    5 cm (weight 412 Pa), 486 Pa at 6 cm (494 Pa, still rising at 300 ms): the closure keeps it below what the
     bed can carry (the residual is the sheared grains' collisional and viscous stress).
     The paper measures ~1 kPa at 5 cm (Fig. 2b), 2.5 times more: the prediction misses
     it, see the next test.
