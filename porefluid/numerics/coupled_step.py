@@ -31,7 +31,8 @@ import logging
 
 import numpy as np
 
-from ..physics.dilatancy import equilibrium_packing, equilibrium_packing_slope, grain_stress
+from ..physics.contact import submerged_volume
+from ..physics.dilatancy import equilibrium_packing, equilibrium_packing_slope, grain_stress, sphere_bearing_stress
 from .problem import DiscreteProblem, Geometry
 
 logger = logging.getLogger(__name__)
@@ -160,6 +161,14 @@ class Source:
         self.packing_excess = medium.packing_excess
         # The least stress sheared grains carry, collisional and viscous: rho_p d^2 gammadot^2 + eta gammadot.
         self.collisional_stress = (problem.collisional_density * self.shear_rate + medium.viscosity) * self.shear_rate
+        # The total stress on the sheared grains: their weight and the sphere's bearing stress (the grains of
+        # the failure zone carry the sphere's load; without it a loose bed took the load again as soon as the
+        # sphere slowed, and the sphere came to rest at 2.5 D).
+        self.sphere_load = 0.0
+        if self.closure and problem.moving_sphere and problem.gravity:
+            immersed = problem.gravity * (problem.scene.mass - medium.fluid_density
+                                          * submerged_volume(geometry.penetration, problem.scene.diameter))
+            self.sphere_load = sphere_bearing_stress(immersed, a)
         self.dt, (self.c1, c2, c3) = dt, coefficients
         if self.evolving:
             # ``remainder`` and ``guess`` may be handed in: the first is the same for every trial state of a
@@ -177,7 +186,7 @@ class Source:
         remainder = self.remainder[idx]
         k = dt * alpha * self.shear_rate
         if self.closure:
-            stress, stress_slope = grain_stress(self.problem.geostatic_stress[idx] - pressure[idx],
+            stress, stress_slope = grain_stress(self.problem.geostatic_stress[idx] + self.sphere_load - pressure[idx],
                                                 self.collisional_stress)
             phi_eq = equilibrium_packing(self.phi_c, self.viscosity, self.shear_rate, stress)
         else:

@@ -10,14 +10,15 @@ Two equilibria (``model.dilatancy_law``):
 * ``"critical_state"``: phi_eq = phi_c, the paper's law (eq. 1);
 * ``"viscous_number"``: phi_eq = phi_c / (1 + sqrt(I)), I = eta gammadot / p_g
   (Boyer, Guazzelli & Pouliquen, PRL 107, 188301, 2011), with p_g the stress
-  the grains carry: their effective stress sigma' = sigma_geostatic - P, and
+  the grains carry: their effective stress sigma' = sigma_geostatic + q - P (q the
+  sphere's bearing stress in its sheared zone, :func:`sphere_bearing_stress`), and
   at least what sheared grains carry out of contact, s = rho_p d^2 gammadot^2 +
   eta gammadot (collisional, as in D-Claw's N = eta gammadot / (rho_p d^2
   gammadot^2 + sigma'), and viscous).
   Where sigma' >> eta gammadot it is the critical-state law; where the pore
   pressure carries the grains (sigma' -> 0) phi_eq falls, so the grains out of
   contact stop compacting and a loose bed's pore pressure cannot exceed what
-  its grains weigh.
+  its grains carry: their weight and the sphere's.
 
 sigma' enters smoothly: p_g = s + s log(1 + exp(sigma'/s)), which is
 sigma' + s beyond a few s and never below s.
@@ -28,6 +29,22 @@ from __future__ import annotations
 import numpy as np
 
 LAWS = ("critical_state", "viscous_number")
+
+
+def sphere_bearing_stress(immersed_weight: float, contact_radius: float) -> float:
+    """q = W' / (pi a^2), Pa: the sphere's immersed weight W' = (m - rho_f V_sub) g on its contact area.
+
+    The sheared zone is the bearing-capacity failure zone under the sphere, and
+    the grains in it carry the sphere's load as well as their own weight
+    (Terzaghi, Theoretical Soil Mechanics, 1943, ch. VIII): at rest the stress
+    the sphere puts on them is its immersed weight over its contact area,
+    taken uniform over the zone.  The dynamic part of the load (m times the
+    deceleration) is left out.  Zero before contact and for a sphere lighter
+    than the fluid it displaces.
+    """
+    if contact_radius <= 0.0:
+        return 0.0
+    return max(immersed_weight, 0.0) / (np.pi * contact_radius * contact_radius)
 
 
 def grain_stress(effective_stress, collisional_stress):

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from porefluid.physics.dilatancy import equilibrium_packing, equilibrium_packing_slope, grain_stress
+from porefluid.physics.dilatancy import equilibrium_packing, equilibrium_packing_slope, grain_stress, sphere_bearing_stress
 
 PHI_C = 0.585
 
@@ -38,3 +38,14 @@ def test_grain_stress_is_smooth_and_floored(effective):
     np.testing.assert_allclose(slope, 1.0 / (1.0 + np.exp(-effective / s)), rtol=1e-12)
     far, _ = grain_stress(np.array(1e4), np.array(s))
     np.testing.assert_allclose(far, 1e4 + s, rtol=1e-12)
+
+
+def test_sphere_bearing_stress_is_the_immersed_weight_on_the_contact_area():
+    """The loose case's glass sphere (D = 25.2 mm, 2500 kg/m^3) fully in water: (rho_s - rho_f) V g / (pi a^2)."""
+    diameter = 0.0252
+    volume = np.pi / 6 * diameter ** 3
+    immersed = (2500.0 - 1000.0) * volume * 9.80665
+    # By hand: 2/3 (rho_s - rho_f) g D = 2/3 x 1500 x 9.80665 x 0.0252 = 247.1 Pa.
+    assert sphere_bearing_stress(immersed, diameter / 2) == pytest.approx(247.1, rel=1e-3)
+    assert sphere_bearing_stress(immersed, 0.0) == 0.0           # before contact
+    assert sphere_bearing_stress(-immersed, diameter / 2) == 0.0  # lighter than the fluid: no load
