@@ -128,7 +128,7 @@ def test_loose_case_sinks_through_the_bed_with_its_pressure_bounded_by_what_the_
     the sphere reaches the bottom of the 95 mm bed (3.77 D) at 66 ms, at most 4.9 g (150 g
     dense).  The pore pressure at the probes rises above the grains' weight phi0 Delta_rho g z
     (the grains of the sheared zone carry the sphere's load too) and stays below the weight plus
-    the sphere's bearing stress q = (m - rho_f V) g / (pi a^2) = 247 Pa: 585 Pa at 5 cm (weight
+    the sphere's bearing stress q = (m - rho_f V) g / (pi a^2) = 250 Pa: 585 Pa at 5 cm (weight
     412 Pa), 654 Pa at 6 cm (494 Pa).  The paper measures ~1 kPa at 5 cm (Fig. 2b): the
     prediction is 0.6 of it.
     """
@@ -146,7 +146,7 @@ def test_loose_case_sinks_through_the_bed_with_its_pressure_bounded_by_what_the_
     np.testing.assert_allclose(weight * 0.05, 412.0, rtol=0.01)
     volume = np.pi / 6 * D ** 3
     bearing = (scene.impactor.density - medium.fluid_density) * volume * STANDARD_GRAVITY / (np.pi * (D / 2) ** 2)
-    np.testing.assert_allclose(bearing, 247.0, rtol=0.01)
+    np.testing.assert_allclose(bearing, 250.4, rtol=0.01)  # 2/3 (2520 - 1000) g D, by hand
     for depth in (0.05, 0.06):
         probe = [i for i, (r, z) in enumerate(loose.probe_positions) if r == 0.0 and z == -depth][0]
         peak = loose.probe_pressure[:, probe].max()

@@ -41,7 +41,7 @@ def test_grain_stress_is_smooth_and_floored(effective):
 
 
 def test_sphere_bearing_stress_is_the_immersed_weight_on_the_contact_area():
-    """The loose case's glass sphere (D = 25.2 mm, 2500 kg/m^3) fully in water: (rho_s - rho_f) V g / (pi a^2)."""
+    """A glass sphere (D = 25.2 mm, 2500 kg/m^3) fully in water: (rho_s - rho_f) V g / (pi a^2)."""
     diameter = 0.0252
     volume = np.pi / 6 * diameter ** 3
     immersed = (2500.0 - 1000.0) * volume * 9.80665

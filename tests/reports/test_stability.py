@@ -49,16 +49,17 @@ def test_design_spans_the_asked_ranges():
     assert any(r["motion"] == "constant_speed" for r in rows)
 
 
-#: The scenes the default model fails, and why (issue 8, open).  The loose beds' pore pressure is a
-#: non-smooth function of the penetration while the contact spans a few cells: at D/16 the probe
-#: at 1 cm swings between 23 and 440 Pa over the first 1.4 mm, identically with backward Euler, BDF2
-#: and a quarter of the step (a spatial, not a temporal, oscillation: the closure switching between
-#: compaction and dilation in the top cells, where the grains carry almost nothing), and still at D/32.
-#: The loose bed pushed at constant speed in air is on the edge of the same check: 3 reversals in a row
-#: above the 1e-4 noise floor with the lattice's speed-ups, 2 with porefluid 0.3.0's iteration, whose run
-#: it otherwise reproduces (peak pressure to 3e-9).
+#: The scenes the default model fails, and why (issue 8, open).  All fail the oscillation check (three
+#: reversals in a row of a probe above the noise floor), and which ones do depends on the grid: at D/16
+#: these four, at D/32 (``porefluid report stability``) dphi=-0.05, the C ~ 1e-9 coarse-grain scene and
+#: the 300 m/s constant-speed one.  The loose beds' pore pressure is a non-smooth function of the
+#: penetration while the contact spans a few cells: at D/16 the probe at 1 cm swings between 23 and
+#: 440 Pa over the first 1.4 mm, identically with backward Euler, BDF2 and a quarter of the step (a
+#: spatial, not a temporal, oscillation: the closure switching between compaction and dilation in the
+#: top cells, where the grains carry almost nothing).  The sphere's load in the closure's stress moved
+#: the failures at D/16 from (dphi=-0.05, dphi=-0.02, const air 1 atm loose) to these.
 KNOWN_FAILURES = {"dphi=-0.05": "no_oscillation", "dphi=-0.02": "no_oscillation",
-                  "const air 1 atm loose": "no_oscillation"}
+                  "dphi=+0": "no_oscillation", "slow inviscid coarse dense": "no_oscillation"}
 
 
 @pytest.mark.slow
