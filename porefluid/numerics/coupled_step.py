@@ -557,7 +557,7 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
             return geometry.cover.axial[-1] if problem.cut is None else None
 
         state = evaluate(u, fields)
-        response, previous_correction, previous_step_u, previous_length, refreshes = None, math.inf, math.inf, 1.0, 0
+        response, previous_correction, previous_step_u, refreshes = None, math.inf, math.inf, 0
         def response_key():
             return ops.members, weight, memory.closure_tag if mode != "lattice" else 0
 
@@ -610,16 +610,14 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
                 # predictor, the exact operator's factor refreshed at its first iteration): with the lattice
                 # mode's mixing and predictor the iteration stalled where the grains lose contact
                 # (loose_water at D/24, t = 0.21 s).
-                trial = None
-                for _ in range(LINE_SEARCH_HALVINGS if trial is None else 0):
+                for _ in range(LINE_SEARCH_HALVINGS):
                     trial = evaluate(u + length * step_u, [f + length * d for f, d in zip(fields, steps)])
                     if trial["norm"] <= state["norm"] * (1.0 - 1e-4 * length) or trial["norm"] == 0.0:
                         break
                     length *= 0.5
-                if trial is not state:
-                    u += length * step_u
-                    fields = [f + length * d for f, d in zip(fields, steps)]
-                    state = trial
+                u += length * step_u
+                fields = [f + length * d for f, d in zip(fields, steps)]
+                state = trial
             else:
                 u += step_u
                 fields = [f + d for f, d in zip(fields, steps)]
@@ -637,7 +635,9 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
             change_u = abs(length * step_u)
             if change_u <= tolerance_u and (not closure or correction <= num.closure_tolerance):
                 return ops, u, fields, iteration, stiffness
-            if (iteration > 1 and mode == "lattice" and form != "undrained" and length == 1.0 and previous_length == 1.0
+            # (the lattice takes full steps: no line search there)
+            chord = mode == "lattice" and form != "undrained"
+            if (iteration > 1 and chord
                     and remaining_error(change_u, previous_step_u) <= tolerance_u
                     and (not closure or remaining_error(correction, previous_correction) <= num.closure_tolerance)):
                 # Contracting fast: the error left is below the tolerance already (one solve saved).  Only
@@ -655,8 +655,7 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
                 ops.refresh(stiffness)
                 refreshes += 1
                 response = None
-                mixer = AndersonMixer(ANDERSON_DEPTH)  # its iterates were of the old factor's map
-            previous_correction, previous_step_u, previous_length = correction, change_u, length
+            previous_correction, previous_step_u = correction, change_u
         raise ConvergenceError(f"{scene.name}: the pressure-sphere-packing iteration did not converge in "
                               f"{num.max_closure_iterations} iterations (numerics.max_closure_iterations; "
                               f"last relative correction {correction:.2g})")

@@ -32,17 +32,26 @@ def loose():
     return run_scenario(load_scenario(SCENARIOS / "loose_water.toml", ["numerics.cell_size=0.00105"]))
 
 
+def assert_a_dense_stop(result, deceleration_rtol):
+    """The paper's Fig. 1 dense case: stopped within 5 ms at ~150 g, a few mm deep, 10-100 kPa of suction.
+
+    The penetration and suction ranges are the paper's measured ones (Fig. 1c, Fig. 2b), too wide to
+    catch a factor 2: test_dense_case_follows_the_refined_model holds the paper law's numbers to its model.
+    """
+    s = result.summary
+    assert result.diagnostics["stop_reason"] == "stopped"
+    assert s["stop_time"] < 5e-3
+    np.testing.assert_allclose(s["max_deceleration"] / STANDARD_GRAVITY, 150.0, rtol=deceleration_rtol)
+    assert 1e-3 < s["max_penetration"] < 6e-3
+    assert -1e5 < s["peak_contact_pressure"] < -1e4
+
+
 def test_dense_case_stops_within_5_ms_at_about_150_g(dense_default):
     """The default model on the paper's Fig. 1 dense case (issue 8: 150 g within 15 %, a stop within 5 ms).
 
     Measured at D/96: 146.3 g, 2.94 mm, stop at 2.97 ms.
     """
-    s, d = dense_default.summary, dense_default.diagnostics
-    assert d["stop_reason"] == "stopped"
-    assert s["stop_time"] < 5e-3
-    np.testing.assert_allclose(s["max_deceleration"] / STANDARD_GRAVITY, 150.0, rtol=0.15)
-    assert 1e-3 < s["max_penetration"] < 6e-3
-    assert -1e5 < s["peak_contact_pressure"] < -1e4
+    assert_a_dense_stop(dense_default, deceleration_rtol=0.15)
 
 
 def test_default_model_follows_the_paper_law_while_shallow(dense, dense_default):
@@ -65,16 +74,8 @@ def test_default_model_follows_the_paper_law_while_shallow(dense, dense_default)
 
 
 def test_paper_preset_dense_case_is_the_paper_law(dense):
-    s, d = dense.summary, dense.diagnostics
-    assert d["stop_reason"] == "stopped"
-    assert s["stop_time"] < 5e-3
     # The paper measures ~150 g (Fig. 1c); its law gives 150 g here.
-    np.testing.assert_allclose(s["max_deceleration"] / STANDARD_GRAVITY, 150.0, rtol=0.05)
-    # The paper's measured ranges (Fig. 1c, Fig. 2b): "a few millimetres", a suction of 10 to 100 kPa.
-    # Too wide to catch a factor 2: test_dense_case_follows_the_refined_model holds the same numbers
-    # to the paper's own model.
-    assert 1e-3 < s["max_penetration"] < 6e-3
-    assert -1e5 < s["peak_contact_pressure"] < -1e4
+    assert_a_dense_stop(dense, deceleration_rtol=0.05)
 
 
 def refined_dense_case():
