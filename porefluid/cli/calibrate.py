@@ -48,6 +48,12 @@ def _cmd_calibrate(args) -> int:
     alpha = calibration.fit_dilatancy_constant(cells, dense, args.jobs, drag_coefficient=drag.value,
                                                rounds=args.rounds)
     _print_fit(alpha)
+    print("\n  the reference's rest depth against the static sinking depth (Uehara law at V = 0, immersed weights;"
+          "\n  near 1, gravity, which the refined model leaves out, governs the end of the stop):")
+    for impact in dense:
+        reference = calibration.dense_reference(impact)["max_penetration"]
+        static = calibration.static_sinking_depth(impact)
+        print(f"  {impact.label:<36}{1e3 * reference:7.2f} mm / {1e3 * static:5.2f} mm = {reference / static:4.2f}")
     print(f"\nshipped (porefluid.physics.presets): put drag_coefficient = {drag.value:.3g}, "
           f"dilatancy_constant = {alpha.value:.3g}")
     return 0

@@ -31,7 +31,7 @@ import numpy as np
 
 from ..physics.constants import STANDARD_GRAVITY
 from ..physics.presets import GLASS_BEAD_FRICTION_ANGLE, PRESET_VALUES
-from ..physics.reduced import solve_refined_model
+from ..physics.reduced import STOP_VELOCITY_FRACTION, solve_refined_model
 from ..scenario.loading import build_scenario
 from ..scenario.schema import Scenario
 
@@ -97,6 +97,8 @@ DRY_BED = {"diameter": 300e-6, "density": 2500.0, "packing_fraction": 0.59, "cri
 PAPER_FIT = {"dilatancy_constant": 2.5, "friction_angle": 25.0}
 #: The sphere of the dense conditions: glass (Methods).
 DENSE_SPHERE_DENSITY = 2520.0
+#: The grains of the dense conditions: glass beads.
+DENSE_GRAIN_DENSITY = 2500.0
 
 
 def uehara_depth(diameter: float, impactor_density: float, speed: float, bulk_density: float,
@@ -136,7 +138,7 @@ def dense_scenario(impact: DenseImpact, dilatancy_constant: float, cells_per_dia
     return build_scenario({
         "name": "dense_" + "".join(c if c.isalnum() else "_" for c in impact.label),
         "impactor": {"diameter": impact.diameter, "density": DENSE_SPHERE_DENSITY, "speed": impact.speed},
-        "grains": {"diameter": 170e-6, "density": 2500.0, "permeability": impact.permeability,
+        "grains": {"diameter": 170e-6, "density": DENSE_GRAIN_DENSITY, "permeability": impact.permeability,
                    "critical_packing_fraction": impact.critical_packing_fraction,
                    "packing_fraction": impact.critical_packing_fraction + impact.packing_excess},
         "fluid": {"viscosity": impact.viscosity, "density": impact.fluid_density, "compressibility": 4.5e-10},
@@ -156,11 +158,49 @@ def dense_reference(impact: DenseImpact) -> dict:
             "max_deceleration": trajectory.max_deceleration}
 
 
+def first_slow_time(time, velocity, impact_speed: float, fraction: float = STOP_VELOCITY_FRACTION) -> float:
+    """The paper's t_end: the first time the speed falls to ``fraction`` x V, interpolated (nan if never), s.
+
+    The paper's Fig. 3 defines t_end as "the time at which d(delta)/dt / V = 0.05", and the refined model's
+    stop time is that crossing.  The run's own stop rule asks more (a sphere braking hard enough to come to
+    rest soon), so a sphere that creeps on below 0.05 V, as one does once its bed has dilated to the
+    critical state and it sinks towards its static bearing depth, has no run stop time but a t_end.
+    """
+    time, velocity = np.asarray(time, dtype=float), np.asarray(velocity, dtype=float)
+    threshold = fraction * impact_speed
+    below = np.flatnonzero(velocity <= threshold)
+    if below.size == 0:
+        return math.nan
+    k = int(below[0])
+    if k == 0:
+        return float(time[0])
+    v0, v1 = velocity[k - 1], velocity[k]
+    return float(time[k - 1] + (v0 - threshold) / (v0 - v1) * (time[k] - time[k - 1]))
+
+
+def static_sinking_depth(impact: DenseImpact) -> float:
+    """How deep the sphere of a Fig. 3 condition would sink with no impact speed (Uehara law at V = 0), m.
+
+    The Uehara law with H = d gives d = (0.14/mu)^(3/2) (rho_b/rho_g)^(3/4) D; in a liquid the weights
+    are the immersed ones (rho_b - rho_f for the sphere, phi_c (rho_p - rho_f) for the bed).  The
+    paper's refined model has no gravity: where its rest depth comes near this one, the sphere's
+    weight and the bed's static bearing, which it leaves out, govern the last part of the stop.
+    """
+    sphere = DENSE_SPHERE_DENSITY - impact.fluid_density
+    bed = impact.critical_packing_fraction * (DENSE_GRAIN_DENSITY - impact.fluid_density)
+    mu = math.tan(math.radians(GLASS_BEAD_FRICTION_ANGLE))
+    return (UEHARA_PREFACTOR / mu) ** 1.5 * (sphere / bed) ** 0.75 * impact.diameter
+
+
 def _summary(scenario: Scenario) -> dict:
     from ..numerics import run_scenario
 
     result = run_scenario(scenario)
-    return dict(result.summary.as_dict())
+    summary = dict(result.summary.as_dict())
+    trajectory = result.trajectory
+    # The quantity compared with the paper's t_end is the paper's own: the first crossing of 0.05 V.
+    summary["stop_time"] = first_slow_time(trajectory["time"], trajectory["velocity"], scenario.impactor.speed)
+    return summary
 
 
 def run_all(scenarios, workers: int | None = None) -> list[dict]:

@@ -77,3 +77,49 @@ def test_each_fit_recovers_a_known_optimum(monkeypatch):
     alpha = calibration.fit_dilatancy_constant(16, rounds=3)
     np.testing.assert_allclose(alpha.value, 5.5, rtol=1e-9)
     assert set(alpha.residuals) == {"max_penetration", "stop_time", "max_deceleration"}
+
+
+def test_first_slow_time_is_the_papers_t_end():
+    """t_end is the first crossing of 0.05 V (Fig. 3's definition), a creeping tail below it included."""
+    tau, V = 1e-3, 2.5
+    t = np.linspace(0.0, 10e-3, 2001)
+    decaying = V * np.exp(-t / tau)
+    np.testing.assert_allclose(calibration.first_slow_time(t, decaying, V), tau * math.log(20.0), rtol=1e-4)
+    # A sphere that slows to 0.03 V and creeps on there (no stop by the run's rule) still has its t_end.
+    creeping = np.maximum(decaying, 0.03 * V)
+    assert calibration.first_slow_time(t, creeping, V) == calibration.first_slow_time(t, decaying, V)
+    assert math.isnan(calibration.first_slow_time(t, np.maximum(decaying, 0.06 * V), V))
+
+
+def test_calibration_runs_report_the_papers_t_end(monkeypatch):
+    """The dense fit compares the paper's t_end, not the run's stop rule (nan for a creeping sphere)."""
+    import porefluid.numerics
+
+    t = np.linspace(0.0, 0.02, 401)
+    velocity = np.maximum(2.5 * (1.0 - t / 0.008), 0.05)   # 0.05 V at t = 7.6 ms, then creeps at 0.02 V
+
+    class Summary:
+        def as_dict(self):
+            return {"max_penetration": 0.007, "stop_time": math.nan, "stop_reason": "end_time"}
+
+    class Result:
+        summary = Summary()
+        trajectory = {"time": t, "velocity": velocity}
+
+    monkeypatch.setattr(porefluid.numerics, "run_scenario", lambda scenario: Result)
+    row = calibration._summary(calibration.dense_scenario(calibration.DENSE_IMPACTS[1], 7.4, 16))
+    np.testing.assert_allclose(row["stop_time"], 0.008 * 0.95, rtol=1e-9)
+    assert row["max_penetration"] == 0.007
+
+
+def test_static_sinking_depth_is_the_uehara_law_at_rest():
+    """d = (0.14/mu)(rho_b'/rho_g')^(1/2) D^(2/3) d^(1/3) with immersed densities: its non-zero fixed point."""
+    impact = calibration.DENSE_IMPACTS[1]
+    d = calibration.static_sinking_depth(impact)
+    sphere, bed = 2520.0 - 1000.0, 0.585 * (2500.0 - 1000.0)
+    mu = math.tan(math.radians(25.0))
+    np.testing.assert_allclose(d, 0.14 / mu * math.sqrt(sphere / bed) * 0.0252 ** (2 / 3) * d ** (1 / 3), rtol=1e-12)
+    # The two Fig. 3 conditions whose reference comes to rest at this depth (Delta phi = 0.005; 5.3 m/s).
+    ratios = [calibration.dense_reference(i)["max_penetration"] / calibration.static_sinking_depth(i)
+              for i in calibration.DENSE_IMPACTS]
+    assert [round(r, 2) for r in ratios] == [0.34, 0.98, 0.51, 0.98, 0.68, 0.44]
