@@ -17,6 +17,9 @@ def add_command(subparsers, name: str) -> None:
     p.add_argument("--scenarios", default="scenarios", help="folder of the set's scenario files")
     p.add_argument("--growth", type=int, nargs="*", default=None, metavar="CELLS_PER_D",
                    help="cells per diameter of the growth fit (default 24 48 96; none: no fit)")
+    p.add_argument("--sweep-scenes", type=int, default=None, metavar="N",
+                   help="equal dense_water scenes (D/48) of the sweep timed on 1 worker and on 2 "
+                        "(default 4; 0: not timed)")
     p.set_defaults(handler=_cmd_benchmark)
 
 
@@ -55,7 +58,7 @@ def _fmt(value: float, digits: int = 2) -> str:
 
 
 def _suite(args) -> int:
-    from ..studies.benchmark import GROWTH_CELLS, measure_suite
+    from ..studies.benchmark import GROWTH_CELLS, SWEEP_CELLS_PER_DIAMETER, SWEEP_SCENES, measure_suite, sweep_speedup
 
     growth = GROWTH_CELLS if args.growth is None else tuple(args.growth)
     suite = measure_suite(args.scenarios, growth_cells=growth, extra_sets=args.set,
@@ -95,4 +98,18 @@ def _suite(args) -> int:
         print(f"  time per step grows as cells^{suite['fit']['step_exponent']:.2f}, "
               f"the floor as cells^{suite['fit']['floor_exponent']:.2f}")
     print(f"  peak resident memory {max(r['peak_memory_bytes'] for r in suite['rows']) / 2**20:.1f} MiB")
+    n_scenes = SWEEP_SCENES if args.sweep_scenes is None else args.sweep_scenes
+    if n_scenes > 0:
+        import os
+
+        from ..scenario.loading import load_scenario
+
+        dense = os.path.join(args.scenarios, "dense_water.toml")
+        cell = load_scenario(dense, args.set).impactor.diameter / SWEEP_CELLS_PER_DIAMETER
+        print(f"  running a sweep of {n_scenes} equal scenes on 1 worker, then on 2 ...", file=sys.stderr, flush=True)
+        sweep = sweep_speedup(load_scenario(dense, list(args.set) + [f"numerics.cell_size={cell!r}"]), n_scenes, 2)
+        print(f"  sweep of {sweep['n_scenes']} equal dense_water scenes at D/{SWEEP_CELLS_PER_DIAMETER}: "
+              f"{sweep['serial_time']:.1f} s on 1 worker, {sweep['parallel_time']:.1f} s on "
+              f"{sweep['workers']}: -j {sweep['workers']} is {sweep['speedup']:.2f}x -j 1 "
+              f"(load average {sweep['load_average']:.2f} at the end)")
     return 0

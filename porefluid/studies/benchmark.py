@@ -244,3 +244,35 @@ def measure_suite(scenario_folder, cases=SUITE, growth_cells=GROWTH_CELLS, extra
                "floor_exponent": growth_exponent(cells, [g["floor"] for g in growth])}
     return {"rows": rows, "growth": growth, "fit": fit, "cpu_count": os.cpu_count(),
             "load_average": os.getloadavg()[0]}
+
+
+#: The sweep of :func:`sweep_speedup`: equal dense_water scenes at D/48 (a few seconds each).
+SWEEP_SCENES, SWEEP_CELLS_PER_DIAMETER = 4, 48
+
+
+def sweep_speedup(scenario, n_scenes: int = SWEEP_SCENES, workers: int = 2) -> dict:
+    """Wall time of a sweep of ``n_scenes`` copies of ``scenario`` on 1 worker and on ``workers``.
+
+    Each copy has its own label, so the sweep runs every one (equal scenes would be run once); each
+    pass writes into its own temporary folder, so neither reuses the other's results.  The parallel
+    pass pays the workers' start-up (a spawned interpreter each), as a user's sweep does.
+    """
+    import dataclasses
+    import tempfile
+
+    from .sweep import run_sweep, sweep_of_scenes
+
+    scenes = [(dataclasses.replace(scenario, name=f"{scenario.name}_{k}"), f"{scenario.name} copy {k}")
+              for k in range(n_scenes)]
+    times = {}
+    for count in (1, workers):
+        with tempfile.TemporaryDirectory(prefix="porefluid-sweep-speedup-") as folder:
+            start = time.perf_counter()
+            outcomes = run_sweep(sweep_of_scenes(scenes, folder), max_workers=count)
+            times[count] = time.perf_counter() - start
+        failed = [o for o in outcomes if o.status != "done"]
+        if failed:
+            raise RuntimeError(f"sweep speed-up: scene {failed[0].scene.label!r} {failed[0].status}: "
+                               f"{failed[0].error}")
+    return {"n_scenes": n_scenes, "workers": workers, "serial_time": times[1], "parallel_time": times[workers],
+            "speedup": times[1] / times[workers], "load_average": os.getloadavg()[0]}

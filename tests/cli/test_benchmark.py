@@ -54,10 +54,19 @@ def test_without_a_scenario_the_set_is_printed_side_by_side(monkeypatch, capsys)
         seen.update(folder=folder, growth=growth_cells, sets=extra_sets)
         return suite
 
+    def fake_sweep(scenario, n_scenes, workers):
+        seen.update(sweep=(scenario.numerics.cell_size, n_scenes, workers))
+        return {"n_scenes": n_scenes, "workers": workers, "serial_time": 30.0, "parallel_time": 16.0,
+                "speedup": 1.875, "load_average": 0.4}
+
     monkeypatch.setattr(benchmark, "measure_suite", fake_suite)
+    monkeypatch.setattr(benchmark, "sweep_speedup", fake_sweep)
     assert main(["benchmark", "--scenarios", str(SCENARIOS), "--growth", "24", "48"]) == 0
     printed = capsys.readouterr().out
+    assert seen.pop("sweep") == (0.0252 / 48, 4, 2)
     assert seen == {"folder": str(SCENARIOS), "growth": (24, 48), "sets": []}
+    assert ("sweep of 4 equal dense_water scenes at D/48: 30.0 s on 1 worker, 16.0 s on 2: -j 2 is 1.88x -j 1"
+            in printed)
     for words in ("dense_water, default model", "loose_water (sinks)", "dense_water, paper preset", "6.12",
                   "1729 steps deeper than D/2 (to 1.67 D), each 0.44 x a step above D/2",
                   "cached factors at most 70.0 MiB", "cells^0.49", "cells^1.25",

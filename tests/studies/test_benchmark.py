@@ -93,3 +93,12 @@ def test_the_suite_measures_each_case_and_fits_the_growth(monkeypatch):
     np.testing.assert_allclose(suite["fit"]["step_exponent"],
                                math.log(growth[1]["cpu_time_per_step"] / growth[0]["cpu_time_per_step"])
                                / math.log(cells[1] / cells[0]), rtol=1e-9)
+
+
+def test_sweep_speedup_runs_every_copy_on_each_worker_count():
+    """Equal scenes, each labelled apart, all run on 1 worker and on 2; the ratio is the two wall times'."""
+    scenario = load_scenario(SCENARIOS / "dense_water.toml", SMALL)
+    sweep = benchmark.sweep_speedup(scenario, n_scenes=2, workers=2)
+    assert sweep["n_scenes"] == 2 and sweep["workers"] == 2
+    assert sweep["serial_time"] > 0 and sweep["parallel_time"] > 0
+    assert sweep["speedup"] == pytest.approx(sweep["serial_time"] / sweep["parallel_time"], rel=1e-12)
