@@ -31,6 +31,7 @@ def test_keys_command_rewrites_a_stale_block(tmp_path, capsys):
     assert "no <!-- keys:start -->" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_python_example_runs_as_printed(tmp_path, monkeypatch, capsys):
     """The README's Python block, run from a folder that has the repository's scenarios/."""
     code = re.search(r"## From Python.*?```python\n(.*?)```", README, re.S).group(1)

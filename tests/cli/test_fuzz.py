@@ -27,6 +27,7 @@ import time
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
+import pytest
 
 import porefluid.scenario.feasibility as feasibility
 from porefluid.cli import main
@@ -220,6 +221,7 @@ def snapshot(root: Path) -> dict:
     return {p: hashlib.sha256(p.read_bytes()).hexdigest() for p in sorted(root.rglob("*")) if p.is_file()}
 
 
+@pytest.mark.slow
 def test_fuzz_the_command_line(tmp_path, monkeypatch, capsys, caplog):
     root = tmp_path
     chosen, outside, inputs = root / "chosen", root / "outside", root / "inputs"

@@ -25,6 +25,7 @@ def tiny_study(monkeypatch, tmp_path):
     return base, tmp_path / "out"
 
 
+@pytest.mark.slow
 def test_scaling_command_writes_the_figure_and_tables(tiny_study, capsys):
     base, out = tiny_study
     assert main(["scaling", "--base", str(base), "-o", str(out), "--workers", "1"]) == 0

@@ -68,6 +68,7 @@ def test_the_run_reports_its_ladder_and_costs(dense_paper):
     assert d["wall_time"] > 0 and d["pressure_model"] == "transient"
 
 
+@pytest.mark.slow
 def test_the_default_model_factorises_per_lattice_position():
     """The moving sphere: factors for sphere positions on the lattice (half a core cell) and BDF coefficients.
 

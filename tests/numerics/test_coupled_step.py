@@ -110,6 +110,7 @@ def test_a_step_that_does_not_converge_says_so(default):
         mid_impact_step(starved)
 
 
+@pytest.mark.slow
 def test_the_controller_halves_a_step_that_does_not_converge():
     """With 3 iterations a step, some steps fail; halved, they pass, and the run is the same to ~1e-3."""
     base = load_scenario(SCENARIOS / "dense_water.toml", COARSE + ["numerics.cell_size=0.002"])

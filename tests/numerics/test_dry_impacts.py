@@ -31,6 +31,7 @@ def test_held_out_spheres_are_not_the_calibration_set():
     assert not calibration & {(i.diameter, i.density, i.speed) for i in HELD_OUT}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("impact", HELD_OUT, ids=lambda i: i.label)
 def test_dry_bed_final_depth_follows_the_uehara_law(impact):
     """Measured at D/32 (the calibration's resolution; ``porefluid calibrate --predictions``): +2.9 %, +9.3 %, -3.5 %."""
@@ -42,6 +43,7 @@ def test_dry_bed_final_depth_follows_the_uehara_law(impact):
     assert abs(depth / expected - 1.0) < UEHARA_TOLERANCE, (depth, expected)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["glass170_air_low_pressure", "powder50_air_vacuum"])
 def test_shipped_dry_scenes_stop_near_the_uehara_depth(name):
     """The dry scenes: the gas carries little of the grains' weight, and the sphere stops at Uehara's depth.

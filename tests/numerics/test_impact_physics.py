@@ -46,6 +46,7 @@ def assert_a_dense_stop(result, deceleration_rtol):
     assert -1e5 < s["peak_contact_pressure"] < -1e4
 
 
+@pytest.mark.slow
 def test_dense_case_stops_within_5_ms_at_about_150_g(dense_default):
     """The default model on the paper's Fig. 1 dense case (issue 8: 150 g within 15 %, a stop within 5 ms).
 
@@ -54,6 +55,7 @@ def test_dense_case_stops_within_5_ms_at_about_150_g(dense_default):
     assert_a_dense_stop(dense_default, deceleration_rtol=0.15)
 
 
+@pytest.mark.slow
 def test_default_model_follows_the_paper_law_while_shallow(dense, dense_default):
     """delta/D < 0.15 throughout the dense case: the default model against the paper's law, same scene.
 
@@ -122,6 +124,7 @@ def test_dense_case_agrees_with_the_reduced_model(dense):
     np.testing.assert_allclose(s["max_penetration"], n.predicted_max_penetration, rtol=0.06)
 
 
+@pytest.mark.slow
 def test_loose_case_sinks_through_the_bed_with_its_pressure_bounded_by_what_the_grains_carry(loose):
     """The paper's loose case (phi0 = 0.56) with the default model, for the 300 ms of its movie.
 
@@ -185,6 +188,7 @@ def dense_default_ladder(dense_default):
     return runs
 
 
+@pytest.mark.slow
 def test_default_model_converges_with_the_grid(dense_default_ladder):
     """The moving sphere's cut operator converges: errors fall by 2.9-4 per halving of the cells.
 

@@ -38,6 +38,7 @@ def shape_factors():
     return {shape: {n: shape_factor(shape, n).value for n in (16, 32, 64, 128)} for shape in REFERENCE_SHAPE_FACTORS}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("shape", sorted(REFERENCE_SHAPE_FACTORS))
 def test_shape_factor_converges_at_first_order(shape_factors, shape):
     """|N(n) - N_ref| at 16..128 cells per radius: order ~1 (the mixed-BC edge singularity)."""
@@ -53,6 +54,7 @@ def test_shape_factor_converges_at_first_order(shape_factors, shape):
     assert errors[-1] / reference < 8e-3, errors
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("shape", sorted(REFERENCE_SHAPE_FACTORS))
 def test_richardson_of_32_64_128_matches_the_reference(shape_factors, shape):
     """The shipped N_ref (5 digits) is the Richardson limit of 32/64/128 cells per radius.
@@ -67,6 +69,7 @@ def test_richardson_of_32_64_128_matches_the_reference(shape_factors, shape):
     np.testing.assert_allclose(limit, REFERENCE_SHAPE_FACTORS[shape], rtol=0, atol=1e-4)
 
 
+@pytest.mark.slow
 def test_shipped_hemisphere_factor_agrees_with_the_finite_element_solve(shape_factors):
     """N_ref = 5.7343 (Richardson of 32/64/128) against the independent 5.7332-5.7338.
 
@@ -84,6 +87,7 @@ def test_shipped_hemisphere_factor_agrees_with_the_finite_element_solve(shape_fa
     assert distance <= 0.5 * (high - low) + extrapolation_error, (distance, extrapolation_error)
 
 
+@pytest.mark.slow
 def test_extended_kernel_factor_is_the_limit_of_the_computed_ones():
     """The default preset's kernel (radius 2.0802 a): 32 and 64 cells per radius approach the stored N.
 

@@ -56,6 +56,7 @@ def dense_runs():
     return default, plain
 
 
+@pytest.mark.slow
 def test_the_error_estimate_stops_earlier_at_the_tolerances_error(dense_runs):
     default, plain = dense_runs
     d, p = default.diagnostics, plain.diagnostics
@@ -67,6 +68,7 @@ def test_the_error_estimate_stops_earlier_at_the_tolerances_error(dense_runs):
     assert_same_summary(default, plain, rtol=1e-6)
 
 
+@pytest.mark.slow
 def test_a_lattice_step_takes_few_iterations_and_solves(dense_runs):
     d = dense_runs[0].diagnostics
     # Each iteration solves both lattice members; the speed's response is a second column of the first solve.
@@ -80,6 +82,7 @@ def loose_run():
     return run("loose_water.toml", LOOSE)
 
 
+@pytest.mark.slow
 def test_the_stiff_mode_refactorises_rarely(loose_run):
     d = loose_run.diagnostics
     assert d["stiff_steps"] > 0.8 * d["n_steps"]  # the scene the rule is for
@@ -90,6 +93,7 @@ def test_the_stiff_mode_refactorises_rarely(loose_run):
     assert d["closure_refreshes"] <= d["n_factorizations"]
 
 
+@pytest.mark.slow
 def test_the_stiff_mode_result_is_the_converged_one(loose_run):
     tight = run("loose_water.toml", LOOSE + ["numerics.closure_tolerance=1e-11", "numerics.coupling_tolerance=1e-13"])
     assert_same_summary(loose_run, tight, rtol=1e-6)  # measured: 7e-10

@@ -34,6 +34,7 @@ def reference():
     return final_penetration(0.25e-6, 2)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("order, expected, ceiling", [(1, 1.0, 3e-5), (2, 2.0, 1e-7)])
 def test_observed_order_in_time(reference, order, expected, ceiling):
     steps = STEPS[order]
@@ -50,6 +51,7 @@ DEFAULT_MODEL = ["numerics.cell_size=0.00105", "numerics.growth_factor=1.2", "ou
                  "numerics.closure_tolerance=1e-11", "numerics.coupling_tolerance=1e-11"]
 
 
+@pytest.mark.slow
 def test_the_default_models_coupled_step_is_second_order_in_time():
     """The moving sphere and the closure, BDF2, D/24, tolerances tightened to 1e-11.
 

@@ -289,6 +289,7 @@ def run_continuous_source(n_cells, end_time=700.0):
     return r, z, steady, steady_exact(r, z), history
 
 
+@pytest.mark.slow
 def test_continuous_source_tends_to_the_steady_image_solution():
     """4.2(b) with a Gaussian: P(t) against its closed form, then the gap to the steady image solution."""
     cells = [32, 64, 128]

@@ -259,6 +259,7 @@ def _limit_file_size():
 FINE = ["--set", "numerics.cell_size=0.0005", "--set", "output.end_time=0.0004"]  # a 0.7 MB result
 
 
+@pytest.mark.slow
 def test_a_real_failed_write_is_no_crash(tmp_path):
     """A real write failure inside the process (RLIMIT_FSIZE): issue 10's segfault (exit 139) is gone."""
     previous = tmp_path / "r.h5"
@@ -274,6 +275,7 @@ def test_a_real_failed_write_is_no_crash(tmp_path):
     assert partials(tmp_path) == []
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(shutil.which("unshare") is None, reason="needs unshare (util-linux)")
 def test_a_really_full_disk(tmp_path):
     """A 300 kB tmpfs in a private mount namespace: ENOSPC from the kernel, for run and sweep."""

@@ -95,6 +95,7 @@ def test_the_suite_measures_each_case_and_fits_the_growth(monkeypatch):
                                / math.log(cells[1] / cells[0]), rtol=1e-9)
 
 
+@pytest.mark.slow
 def test_sweep_speedup_runs_every_copy_on_each_worker_count():
     """Equal scenes, each labelled apart, all run on 1 worker and on 2; the ratio is the two wall times'."""
     scenario = load_scenario(SCENARIOS / "dense_water.toml", SMALL)

@@ -3,6 +3,7 @@
 import csv
 
 import numpy as np
+import pytest
 
 from porefluid.cli import main
 from porefluid.results.files import read_result
@@ -16,6 +17,7 @@ def _set(values):
     return [item for value in values for item in ("--set", value)]
 
 
+@pytest.mark.slow
 def test_compare_runs_scenarios_and_reads_results(tmp_path, scenario_dir, capsys):
     out = tmp_path / "cmp"
     args = ["compare", str(scenario_dir / "dense_water.toml"), str(scenario_dir / "loose_water.toml"),

@@ -33,6 +33,7 @@ def crossover_run(tmp_path_factory):
     return path, out, sweep, analyse_crossover(crossover_points(results))
 
 
+@pytest.mark.slow
 def test_the_sweep_spans_eight_decades_of_one_impact(crossover_run):
     _, _, sweep, analysis = crossover_run
     C = analysis.compressibility_numbers
@@ -45,6 +46,7 @@ def test_the_sweep_spans_eight_decades_of_one_impact(crossover_run):
     assert {s.scenario.model.packing_evolution for s in sweep.scenes} == {True}
 
 
+@pytest.mark.slow
 def test_both_ratios_tend_to_constants(crossover_run):
     _, _, _, a = crossover_run
     darcy_low = [p.darcy_ratio for p in a.points[:3]]
@@ -60,6 +62,7 @@ def test_both_ratios_tend_to_constants(crossover_run):
     assert a.points[0].gas_state_ratio < 1e-5 * a.gas_state_constant
 
 
+@pytest.mark.slow
 def test_the_plateaus_are_the_reduced_models(crossover_run):
     """The C -> 0 plateau is the quasi-static solution, the C -> inf one the undrained solution."""
     path, out, sweep, a = crossover_run
@@ -79,6 +82,7 @@ def test_the_plateaus_are_the_reduced_models(crossover_run):
     np.testing.assert_allclose(a.crossover_number, from_the_limits, rtol=0.02)
 
 
+@pytest.mark.slow
 def test_where_the_crossover_sits(crossover_run):
     _, _, _, a = crossover_run
     phi0 = 0.62
@@ -95,6 +99,7 @@ def test_where_the_crossover_sits(crossover_run):
     assert 0.1 < a.darcy_band_edge < 10.0 and 30.0 < a.gas_state_band_edge < 3000.0
 
 
+@pytest.mark.slow
 def test_command_writes_figure_and_tables(crossover_run, capsys):
     path, out, _, a = crossover_run
     assert main(["crossover", str(path), "-o", str(out)] + ["--set", COARSE[0]]) == 0

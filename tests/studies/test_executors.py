@@ -34,6 +34,7 @@ def _sweep(tmp_path, scenario_dir):
     return load_sweep(path, tmp_path / "out", [f"{key}={value!r}" for key, value in SLOW_ENOUGH.items()])
 
 
+@pytest.mark.slow
 def test_a_sweep_on_a_cluster_survives_a_killed_worker(tmp_path, scenario_dir, cluster):
     local, client = cluster
     sweep = _sweep(tmp_path, scenario_dir)
@@ -75,6 +76,7 @@ def test_a_sweep_on_a_cluster_survives_a_killed_worker(tmp_path, scenario_dir, c
     assert [o.status for o in again] == ["skipped"] * len(SPEEDS)
 
 
+@pytest.mark.slow
 def test_a_cancel_on_the_cluster_writes_nothing_and_resumes(tmp_path, scenario_dir, cluster):
     """Ctrl-C during a cluster sweep: the running scenes stop without writing; the rerun finishes."""
     local, client = cluster
@@ -98,6 +100,7 @@ def test_a_cancel_on_the_cluster_writes_nothing_and_resumes(tmp_path, scenario_d
 
 
 
+@pytest.mark.slow
 def test_the_command_line_runs_a_sweep_on_a_dask_scheduler(tmp_path, scenario_dir, cluster, capsys):
     """``porefluid sweep FILE --scheduler ADDRESS``: the same lines, files and summary as the local pool."""
     from porefluid.cli import main

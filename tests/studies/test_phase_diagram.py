@@ -93,6 +93,7 @@ def test_motion_classes(case, expected):
     assert classify_motion(coupled=False, diameter=0.0252, speed=2.35, **case) == "prescribed"
 
 
+@pytest.mark.slow
 def test_command_simulates_and_flags(tmp_path, scenario_dir, capsys):
     sweep = tmp_path / "scenes.toml"
     sweep.write_text(

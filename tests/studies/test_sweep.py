@@ -160,6 +160,7 @@ def test_command_line_dry_run_and_run(tmp_path, scenario_dir, capsys):
     assert "0 run, 2 skipped" in capsys.readouterr().out
 
 
+@pytest.mark.slow
 def test_ctrl_c_keeps_finished_results_and_the_rerun_resumes(tmp_path, scenario_dir):
     """A real SIGINT to the whole process group, as a terminal's Ctrl-C sends it."""
     import os

@@ -107,6 +107,7 @@ def test_a_locked_folder_is_refused_or_waited_for(tmp_path, capsys):
     assert [o.status for o in waited[0]] == ["done"]
 
 
+@pytest.mark.slow
 def test_two_real_sweeps_into_one_folder_run_each_scene_once(tmp_path):
     """Issue 10: two identical sweeps both ran every scene.  Now the second refuses, or waits and skips."""
     path = sweep_file(tmp_path, [1.0, 2.0], seconds_per_scene=1.5)
@@ -142,6 +143,7 @@ def test_killing_the_sweep_kills_its_workers(tmp_path):
         pass
 
 
+@pytest.mark.slow
 def test_a_worker_that_dies_loses_no_scene_and_a_second_death_fails_only_its_scene(tmp_path):
     path = sweep_file(tmp_path, [1.0, 2.0], seconds_per_scene=2.5)
     sweep = load_sweep(path)
