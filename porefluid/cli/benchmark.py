@@ -39,7 +39,8 @@ def _cmd_benchmark(args) -> int:
           f"({numbers['pressure_solves_per_step']:.2f} pressure solves per step, coupling included)")
     print(f"  one pressure solve inside the run       {numbers['time_per_pressure_solve'] * ms:8.3f} ms "
           f"(triangular solve with the cached factor, contact correction included)")
-    print(f"  floor: one splu triangular solve        {numbers['floor'] * ms:8.3f} ms")
+    print(f"  floor: one splu triangular solve        {numbers['floor'] * ms:8.3f} ms "
+          f"(timed between the run's steps; {numbers['hot_floor'] * ms:.3f} ms in a hot loop of its own)")
     print(f"  one LU factorisation                    {numbers['factorization'] * ms:8.3f} ms "
           f"({numbers['n_factorizations']} in the run)")
     print(f"  FiPy eq.solve, per step                 {numbers['fipy_eq_solve_step'] * ms:8.3f} ms "
@@ -66,7 +67,7 @@ def _suite(args) -> int:
     ms = 1e3
     print(f"benchmark: issue 9's ratios, one process ({suite['cpu_count']} cores, load average "
           f"{suite['load_average']:.2f} at the end); the floor is one default splu triangular solve of the "
-          f"scene's own matrix, CPU time like the steps")
+          f"scene's own matrix, CPU time like the steps, timed between them")
     header = (f"  {'scene':<36} {'cells':>6} {'steps':>6} {'ms/step':>8} {'floor ms':>8} {'step/floor':>10} "
               f"{'solves/step':>11} {'solve/floor':>11} {'iter/step':>9} {'factorisations':>14} "
               f"{'fact. share':>11} {'step/fastest':>12} {'deep/shallow':>12}")
@@ -81,6 +82,8 @@ def _suite(args) -> int:
     first = suite["rows"][0]
     print(f"  fastest solve installed: {first['fastest_solver']} ({first['fastest_floor'] * ms:.3f} ms on the first "
           f"scene, {first['fastest_floor'] / first['floor']:.2f} floors)")
+    print(f"  floors timed between the run's steps, as the run's own solves; in a hot loop of their own they take "
+          + ", ".join(f"{r['hot_floor'] / r['floor']:.2f}" for r in suite["rows"]) + " of that")
     for r in suite["rows"]:
         if r["deep_steps"]:
             print(f"  {r['label']}: {r['deep_steps']} steps deeper than D/2 "

@@ -36,6 +36,7 @@ import time
 
 import numpy as np
 import scipy.sparse.linalg as sparse_linalg
+from threadpoolctl import threadpool_limits
 
 
 def _repeat(function, minimum_time: float = 0.5, minimum_repeats: int = 5, clock=time.process_time) -> float:
@@ -76,6 +77,43 @@ class StepClock:
         return shallow_cost, deep_cost, int(np.count_nonzero(deep))
 
 
+class FloorSampler:
+    """A tracker that times one floor solve (and one fastest solve) every ``every`` steps, inside the run.
+
+    A solve timed in a hot loop of its own runs with the factor in cache and the machine in its own
+    state; one timed between the run's steps runs as the run's solves do (the factor evicted by the
+    step's work, the same moment of the machine's load).  Measured in a hot loop of 0.5 s after the
+    run, the floor of ``dense_water`` swung between 1.8 and 3.6 ms from one benchmark to the next
+    while the step stayed within 5 %; interleaved, the ratio is of two times taken together.
+    """
+
+    def __init__(self, floor_solve, fastest_solve, every: int = 10):
+        self.floor_solve, self.fastest_solve, self.every = floor_solve, fastest_solve, every
+        self.floor_times: list[float] = []
+        self.fastest_times: list[float] = []
+        self.spent = 0.0   # CPU time the samples took, taken out of the run's
+        self._count = 0
+
+    def start(self, state) -> None:
+        pass
+
+    def handle(self, state) -> None:
+        self._count += 1
+        if self._count % self.every:
+            return
+        t0 = time.process_time()
+        self.floor_solve()
+        t1 = time.process_time()
+        self.fastest_solve()
+        t2 = time.process_time()
+        self.floor_times.append(t1 - t0)
+        self.fastest_times.append(t2 - t1)
+        self.spent += t2 - t0
+
+    def finish(self, state) -> None:
+        pass
+
+
 def floor_matrix(problem, storage_weight: float, penetration: float):
     """The system the floor solves: the run's operator at ``penetration`` (its lattice position), CSC."""
     cut = problem.cut
@@ -106,29 +144,45 @@ def measure(scenario, fipy_steps: int = 3, fipy: bool = True) -> dict:
     """Run the scene and the reference kernels; return the timings (s) and their ratios."""
     from ..numerics import Simulation
 
+    from ..numerics.cut_operator import factorize
+
     simulation = Simulation(scenario)
-    clock = StepClock()
-    cpu_start = time.process_time()
-    result = simulation.run(trackers=(clock,))
-    cpu_time = time.process_time() - cpu_start
-    d = result.diagnostics
     problem = simulation.problem
     operator = problem.operator
     diameter = simulation.scene.diameter
     max_time_step = simulation.scene.numerics.max_time_step
     weight = 1.5 / max_time_step  # BDF2's c1 / dt at a constant largest step
-    matrix = floor_matrix(problem, weight, result.summary.max_penetration)
+    # The floor's matrix: the operator with the sphere at the surface (every lattice position's operator
+    # has the same pattern, a covered face keeping its small leak, so the same fill and solve cost).
+    matrix = floor_matrix(problem, weight, 0.0)
     rhs = np.random.default_rng(0).standard_normal(matrix.shape[0])
-    t0 = time.process_time()
-    lu = sparse_linalg.splu(matrix)
-    factor_time = time.process_time() - t0
-    triangular = _repeat(lambda: lu.solve(rhs))
-    fastest = fastest_solvers(matrix, rhs)
-    fastest_name = min(fastest, key=fastest.get)
-
-    fipy_time = _fipy_step_time(problem, simulation.scene, rhs, max_time_step, fipy_steps) if fipy else math.nan
+    default_factor, fastest_factor = sparse_linalg.splu(matrix), factorize(matrix)
+    sampler = FloorSampler(lambda: default_factor.solve(rhs), lambda: fastest_factor.solve(rhs))
+    clock = StepClock()
+    cpu_start = time.process_time()
+    result = simulation.run(trackers=(clock, sampler))
+    cpu_time = time.process_time() - cpu_start - sampler.spent
+    d = result.diagnostics
+    # The reference kernels run on one BLAS thread, as the run's loop does (Simulation.run pins it): SuperLU's
+    # supernodal solve calls BLAS, and a second OpenBLAS thread spinning on a 2-core machine counts in the
+    # CPU time, which made the floor swing between 1.8 and 3.6 ms from one run to the next.
+    with threadpool_limits(limits=1, user_api="blas"):
+        t0 = time.process_time()
+        lu = sparse_linalg.splu(matrix)
+        factor_time = time.process_time() - t0
+        hot_floor = _repeat(lambda: lu.solve(rhs))
+        fastest = fastest_solvers(matrix, rhs)
+        fastest_name = min(fastest, key=fastest.get)
+    # The floor and porefluid's own solve timed between the run's steps (FloorSampler); CHOLMOD, when it is
+    # installed and faster, only in the hot loop.
+    triangular = float(np.median(sampler.floor_times)) if sampler.floor_times else hot_floor
+    if sampler.fastest_times:
+        fastest["splu, symmetric minimum degree"] = float(np.median(sampler.fastest_times))
+        fastest_name = min(fastest, key=fastest.get)
+        fipy_time = (_fipy_step_time(problem, simulation.scene, rhs, max_time_step, fipy_steps) if fipy
+                     else math.nan)
     n_steps = max(d["n_steps"], 1)
-    per_step = d["wall_time"] / n_steps
+    per_step = (d["wall_time"] - sampler.spent) / n_steps
     cpu_per_step = cpu_time / n_steps
     per_solve = d["solve_time"] / max(d["n_triangular_solves"], 1)
     shallow, deep, deep_steps = clock.split(0.5 * diameter)
@@ -146,6 +200,9 @@ def measure(scenario, fipy_steps: int = 3, fipy: bool = True) -> dict:
         "coupling_iterations_per_step": d["coupling_evaluations"] / n_steps,
         "time_per_pressure_solve": per_solve,
         "floor": triangular,
+        "hot_floor": hot_floor,
+        "floor_samples": len(sampler.floor_times),
+        "sampling_time": sampler.spent,
         "fastest_solver": fastest_name,
         "fastest_floor": fastest[fastest_name],
         "factorization": factor_time,
@@ -157,11 +214,11 @@ def measure(scenario, fipy_steps: int = 3, fipy: bool = True) -> dict:
         "deep_steps": deep_steps,
         "deep_step_over_shallow_step": deep / shallow if deep_steps else math.nan,
         "fipy_eq_solve_step": fipy_time,
-        "step_over_floor": per_step / triangular,
+        "step_over_floor": cpu_per_step / triangular,
         "cpu_step_over_floor": cpu_per_step / triangular,
         "solve_over_floor": per_solve / triangular,
         "step_over_fastest": cpu_per_step / fastest[fastest_name],
-        "fipy_step_over_porefluid_step": fipy_time / per_step,
+        "fipy_step_over_porefluid_step": fipy_time / cpu_per_step,
         "peak_memory_bytes": peak_memory,
     }
 

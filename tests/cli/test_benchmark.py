@@ -5,7 +5,7 @@ from porefluid.studies import benchmark
 from tests.paths import SCENARIOS
 
 FIGURES = {"scenario": "dense_water", "n_cells": 12544, "n_steps": 643, "run_wall_time": 3.1, "time_per_step": 4.8e-3,
-           "pressure_solves_per_step": 2.24, "time_per_pressure_solve": 1.25e-3, "floor": 0.98e-3,
+           "pressure_solves_per_step": 2.24, "time_per_pressure_solve": 1.25e-3, "floor": 0.98e-3, "hot_floor": 0.49e-3,
            "factorization": 0.032, "n_factorizations": 14, "fipy_eq_solve_step": 0.049,
            "step_over_floor": 4.9, "fipy_step_over_porefluid_step": 10.2,
            "peak_memory_bytes": 305 * 2 ** 20}

@@ -38,13 +38,26 @@ def test_figures_describe_the_same_run(measured):
     assert m["n_steps"] == again.diagnostics["n_steps"]
     assert m["n_cells"] == again.grid.n_cells
     assert m["n_factorizations"] == again.diagnostics["n_factorizations"]
-    np.testing.assert_allclose(m["time_per_step"], m["run_wall_time"] / m["n_steps"], rtol=1e-12)
-    np.testing.assert_allclose(m["step_over_floor"], m["time_per_step"] / m["floor"],
+    # The floor samples taken between the steps are not the run's time.
+    assert 0 < m["sampling_time"] < m["run_wall_time"] and m["floor_samples"] == m["n_steps"] // 10
+    np.testing.assert_allclose(m["time_per_step"], (m["run_wall_time"] - m["sampling_time"]) / m["n_steps"],
                                rtol=1e-12)
-    np.testing.assert_allclose(m["fipy_step_over_porefluid_step"], m["fipy_eq_solve_step"] / m["time_per_step"],
+    np.testing.assert_allclose(m["step_over_floor"], m["cpu_time_per_step"] / m["floor"], rtol=1e-12)
+    np.testing.assert_allclose(m["fipy_step_over_porefluid_step"], m["fipy_eq_solve_step"] / m["cpu_time_per_step"],
                                rtol=1e-12)
     # A coupled step costs at least two pressure solves (the secant's two points).
     assert m["pressure_solves_per_step"] >= 2.0
+
+
+def test_the_floor_sampler_times_one_solve_of_each_every_tenth_step():
+    calls = []
+    sampler = benchmark.FloorSampler(lambda: calls.append("floor"), lambda: calls.append("fastest"), every=10)
+    sampler.start(None)
+    for _ in range(35):
+        sampler.handle(None)
+    assert calls == ["floor", "fastest"] * 3
+    assert len(sampler.floor_times) == len(sampler.fastest_times) == 3
+    np.testing.assert_allclose(sampler.spent, sum(sampler.floor_times) + sum(sampler.fastest_times), rtol=1e-9)
 
 
 def test_the_floor_and_the_ratios_of_the_default_model(measured):
