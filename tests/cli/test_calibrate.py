@@ -18,6 +18,9 @@ def test_the_command_prints_the_constants_and_their_residuals(monkeypatch, capsy
     assert "drag_coefficient = 3 " in out and "dilatancy_constant = 6 " in out
     assert "Uehara et al., PRL 90, 194301" in out and "Fig. 3 and Methods" in out
     assert "steel 25.4 mm at 4.4 m/s" in out and "+0.0%" in out
+    # Each dense reference's rest depth against the static sinking depth (the quick set: dphi 0.005 and 0.019).
+    assert "static sinking depth" in out
+    assert "6.14 mm /  6.26 mm = 0.98" in out and "3.17 mm /  6.26 mm = 0.51" in out
     assert main(["calibrate", "--predictions", "-j", "1"]) == 0
     out = capsys.readouterr().out
     # The predictions use the shipped C_d; with the fake law at best 3.0 their residuals are (C_d / 3)^-0.4 - 1.
