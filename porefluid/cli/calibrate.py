@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from .common import UsageError
+
 
 def add_command(subparsers, name: str) -> None:
     p = subparsers.add_parser(name, help="refit the default model's constants: C_d from the Uehara law, alpha "
@@ -16,6 +18,9 @@ def add_command(subparsers, name: str) -> None:
     p.add_argument("--quick", action="store_true", help="two dry and two dense conditions at 16 cells (a check)")
     p.add_argument("--predictions", action="store_true",
                    help="no fit: the shipped constants on dry impacts the fit did not use, against the Uehara law")
+    p.add_argument("--alpha", type=float, nargs="+", default=None, metavar="ALPHA",
+                   help="no fit: the default model on the Fig. 3 conditions at each of these dilatancy constants, "
+                        "with its residuals (e.g. the literature's 4 against the shipped 7.4)")
     p.set_defaults(handler=_cmd_calibrate)
 
 
@@ -35,13 +40,22 @@ def _cmd_calibrate(args) -> int:
 
     cells = 16 if args.quick else args.cells
     if args.predictions:
-        print(f"shipped C_d on dry impacts outside the fit, at {cells} cells per diameter (Uehara law, mu = tan 25 deg)")
+        print(f"shipped C_d on dry impacts outside the fit, at {cells} cells per diameter "
+              "(Uehara law, mu = tan 25 deg)")
         for row in calibration.dry_predictions(cells, workers=args.jobs):
             print(f"  {row['label']:<28} {1e3 * row['depth']:7.2f} mm   Uehara {1e3 * row['uehara_depth']:7.2f} mm   "
                   f"{100 * (row['depth'] / row['uehara_depth'] - 1):+6.1f} %   ({row['stop_reason']})")
         return 0
     dry = calibration.DRY_IMPACTS[:2] if args.quick else calibration.DRY_IMPACTS
     dense = calibration.DENSE_IMPACTS[1:3] if args.quick else calibration.DENSE_IMPACTS
+    if args.alpha:
+        bad = [value for value in args.alpha if not 0.0 < value < 1e3]
+        if bad:
+            raise UsageError(f"--alpha: {bad[0]:g} is outside the allowed range (0, 1000) of a dilatancy constant")
+        print(f"the default model at given alpha, {len(dense)} Fig. 3 conditions at {cells} cells per diameter")
+        for value in args.alpha:
+            _print_fit(calibration.evaluate_dilatancy_constant(value, cells, dense, args.jobs))
+        return 0
     print(f"calibrating at {cells} cells per diameter: {len(dry)} dry impacts, {len(dense)} dense ones")
     drag = calibration.fit_drag_coefficient(cells, dry, args.jobs, rounds=args.rounds)
     _print_fit(drag)

@@ -232,6 +232,11 @@ class Fit:
         return float(np.sqrt(np.mean(values ** 2)))
 
 
+#: What the dense fit compares, per condition: the paper's delta_max, t_end and gamma_max.
+DENSE_KEYS = ("max_penetration", "stop_time", "max_deceleration")
+DENSE_SOURCE = ("Jerome, Vandenberghe & Forterre (2016), Fig. 3 and Methods: the refined model with "
+                "beta0 = 25 deg, alpha = 2.5, on which the measured trajectories collapse")
+
 #: The log residual given to a quantity the simulation did not reach (a sphere that did not stop).
 MISSING_RESIDUAL = math.log(4.0)
 
@@ -299,14 +304,13 @@ def fit_dilatancy_constant(cells_per_diameter: int = 48, impacts=DENSE_IMPACTS, 
                            rounds: int = 3) -> Fit:
     """alpha minimising the log residuals of delta_max, t_end and gamma_max against the paper's fit."""
     references = [dense_reference(i) for i in impacts]
-    keys = ("max_penetration", "stop_time", "max_deceleration")
+    keys = DENSE_KEYS
     value = start or PRESET_VALUES["default"]["dilatancy_constant"]
     trials = []
     guesses = [value, 1.3 * value]
     for _ in range(rounds):
         x = guesses.pop(0) if guesses else _fit_log_linear(trials, keys)
-        summaries = run_all((dense_scenario(i, x, cells_per_diameter, drag_coefficient) for i in impacts), workers)
-        residuals = _log_residuals(summaries, references, keys)
+        residuals = _dense_residuals(x, cells_per_diameter, impacts, references, workers, drag_coefficient)
         trials.append((x, residuals))
         logger.info("alpha = %.4g: rms log residual %.3g", x,
                     math.sqrt(np.mean(np.square(np.concatenate([residuals[k] for k in keys])))))
@@ -315,7 +319,21 @@ def fit_dilatancy_constant(cells_per_diameter: int = 48, impacts=DENSE_IMPACTS, 
         return float(np.sqrt(np.mean(np.square(np.concatenate([t[1][k] for k in keys])))))
 
     best = min(trials, key=rms)
-    return Fit("dilatancy_constant", best[0], [i.label for i in impacts], best[1],
-               "Jerome, Vandenberghe & Forterre (2016), Fig. 3 and Methods: the refined model with "
-               "beta0 = 25 deg, alpha = 2.5, on which the measured trajectories collapse",
+    return Fit("dilatancy_constant", best[0], [i.label for i in impacts], best[1], DENSE_SOURCE,
                [(x, rms((x, r))) for x, r in trials])
+
+
+def _dense_residuals(dilatancy_constant, cells_per_diameter, impacts, references, workers, drag_coefficient):
+    summaries = run_all((dense_scenario(i, dilatancy_constant, cells_per_diameter, drag_coefficient)
+                         for i in impacts), workers)
+    return _log_residuals(summaries, references, DENSE_KEYS)
+
+
+def evaluate_dilatancy_constant(dilatancy_constant: float, cells_per_diameter: int = 32, impacts=DENSE_IMPACTS,
+                                workers=None, drag_coefficient: float | None = None) -> Fit:
+    """No fit: the default model at one alpha on the Fig. 3 conditions, with its log residuals."""
+    residuals = _dense_residuals(dilatancy_constant, cells_per_diameter, impacts,
+                                 [dense_reference(i) for i in impacts], workers, drag_coefficient)
+    fit = Fit("dilatancy_constant", dilatancy_constant, [i.label for i in impacts], residuals, DENSE_SOURCE)
+    fit.trials.append((dilatancy_constant, fit.rms))
+    return fit

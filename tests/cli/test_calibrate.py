@@ -1,5 +1,7 @@
 """``porefluid calibrate``: the fits printed with their residuals and sources; --predictions (fake runs)."""
 
+import math
+
 from porefluid.cli.main import main
 from porefluid.physics.presets import PRESET_VALUES
 from porefluid.studies import calibration
@@ -26,3 +28,25 @@ def test_the_command_prints_the_constants_and_their_residuals(monkeypatch, capsy
     # The predictions use the shipped C_d; with the fake law at best 3.0 their residuals are (C_d / 3)^-0.4 - 1.
     expected = 100 * ((PRESET_VALUES["default"]["drag_coefficient"] / 3.0) ** -0.4 - 1)
     assert f"{expected:+6.1f} %" in out and "nylon 38.1 mm at 2.5 m/s" in out
+
+
+def test_alpha_evaluates_given_constants_without_a_fit(monkeypatch, capsys):
+    seen = []
+
+    def fake(scenarios, workers=None):
+        scenarios = list(scenarios)
+        seen.append(scenarios[0].model.dilatancy_constant)
+        return _synthetic_runs(6.0, -0.3, "alpha")(scenarios)
+    monkeypatch.setattr(calibration, "run_all", fake)
+    assert main(["calibrate", "--quick", "-j", "1", "--alpha", "6", "4"]) == 0
+    out = capsys.readouterr().out
+    assert seen == [6.0, 4.0]  # one run set per constant, no fit
+    assert "dilatancy_constant = 6   (rms log residual 0.000" in out
+    expected = 0.3 * abs(math.log(4.0 / 6.0))  # every residual is -0.3 log(alpha / 6)
+    assert f"dilatancy_constant = 4   (rms log residual {expected:.3f}" in out
+
+
+def test_alpha_out_of_range_is_a_usage_error(capsys):
+    assert main(["calibrate", "--alpha", "0"]) == 2
+    err = capsys.readouterr().err
+    assert "--alpha" in err and "(0, 1000)" in err
