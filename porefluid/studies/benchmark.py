@@ -10,10 +10,12 @@ measures
   solve (one solve with a cached LU factor; a step makes one per operator in use
   and coupling iteration), the factorisations it made and the memory its
   cached factors held;
-* the floor: ``splu(...).solve`` of the same matrix (the operator at the
-  run's deepest lattice position, at the largest time step), repeated, in CPU
-  time like the run; and the fastest direct solve installed (porefluid's own:
-  the symmetric minimum-degree ``splu``, or CHOLMOD when scikit-sparse is there);
+* the floor: ``splu(...).solve`` of the same matrix (the operator with the
+  sphere at the surface, at the largest time step; every position's operator
+  has the same pattern), in CPU time like the run and timed between the run's
+  steps (:class:`FloorSampler`), and also in a hot loop of its own; and the
+  fastest direct solve installed (porefluid's own: the symmetric
+  minimum-degree ``splu``, or CHOLMOD when scikit-sparse is there);
 * where the sphere goes deeper than half a diameter, the cost of a step there
   against the cost of a step above (the cost must not grow with the penetration);
 * what FiPy would cost if it stepped on its own: ``eq.solve`` (rebuilds and
@@ -22,7 +24,8 @@ measures
 
 :func:`measure_suite` runs issue 9's set side by side: ``dense_water`` with
 the default model, a scene that sinks (``loose_water``, shortened), the paper
-preset, and the growth of the time per step with the number of cells.
+preset, and the growth of the time per step with the number of cells;
+:func:`sweep_speedup` the wall time of a sweep of equal scenes on 1 worker and on 2.
 
 Only ratios measured in the same run are meaningful on a shared machine.
 """
@@ -163,9 +166,8 @@ def measure(scenario, fipy_steps: int = 3, fipy: bool = True) -> dict:
     result = simulation.run(trackers=(clock, sampler))
     cpu_time = time.process_time() - cpu_start - sampler.spent
     d = result.diagnostics
-    # The reference kernels run on one BLAS thread, as the run's loop does (Simulation.run pins it): SuperLU's
-    # supernodal solve calls BLAS, and a second OpenBLAS thread spinning on a 2-core machine counts in the
-    # CPU time, which made the floor swing between 1.8 and 3.6 ms from one run to the next.
+    # The reference kernels run on one BLAS thread, as the run's loop does (Simulation.run pins it): FiPy's
+    # solve calls BLAS, and a second OpenBLAS thread spinning on a 2-core machine counted in its CPU time.
     with threadpool_limits(limits=1, user_api="blas"):
         t0 = time.process_time()
         lu = sparse_linalg.splu(matrix)

@@ -62,7 +62,7 @@ def test_the_floor_sampler_times_one_solve_of_each_every_tenth_step():
 
 def test_the_floor_and_the_ratios_of_the_default_model(measured):
     _, m = measured
-    assert m["model_preset"] == "default"  # the cut operator: the floor is its own matrix at the deepest position
+    assert m["model_preset"] == "default"  # the cut operator: the floor is its own matrix (the sphere at the surface)
     assert m["fastest_floor"] > 0 and m["fastest_solver"]
     np.testing.assert_allclose(m["solve_over_floor"], m["time_per_pressure_solve"] / m["floor"], rtol=1e-12)
     np.testing.assert_allclose(m["cpu_step_over_floor"], m["cpu_time_per_step"] / m["floor"], rtol=1e-12)
