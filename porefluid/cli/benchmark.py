@@ -48,6 +48,17 @@ def _cmd_benchmark(args) -> int:
     print(f"  a step costs                            {numbers['step_over_floor']:8.2f} floors")
     print(f"  FiPy eq.solve per step / porefluid step {numbers['fipy_step_over_porefluid_step']:8.2f}")
     print(f"  peak resident memory                    {numbers['peak_memory_bytes'] / 2**20:8.1f} MiB")
+    peer = numbers.get("py_pde", {"available": False})
+    if peer["available"]:
+        n_r, n_z = peer["shape"]
+        print(f"  py-pde {peer['version']} (uniform {n_r} x {n_z} grid, no sphere): implicit Euler at the run's "
+              f"step (D dt/h^2 = {peer['stiffness']:.3g}): {peer['implicit']}")
+        print(f"  py-pde explicit Euler, stable below h^2/(4D): {peer['substeps_per_step']:.0f} steps of "
+              f"{peer['explicit_substep_time'] * ms:.3f} ms for one of the run's, "
+              f"{peer['explicit_step_time'] * ms:.0f} ms "
+              f"({peer['explicit_step_time'] / numbers['cpu_time_per_step']:.0f} x porefluid's step)")
+    else:
+        print("  py-pde: not installed (pip install py-pde to compare with it)")
     if "fastest_floor" in numbers:
         print(f"  fastest solve installed ({numbers['fastest_solver']}) {numbers['fastest_floor'] * ms:8.3f} ms; "
               f"a step (CPU time) costs {numbers['step_over_fastest']:.2f} of them")

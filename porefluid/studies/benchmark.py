@@ -183,6 +183,7 @@ def measure(scenario, fipy_steps: int = 3, fipy: bool = True) -> dict:
         fastest_name = min(fastest, key=fastest.get)
         fipy_time = (_fipy_step_time(problem, simulation.scene, rhs, max_time_step, fipy_steps) if fipy
                      else math.nan)
+    peer = py_pde_peer(problem, simulation.scene, max_time_step) if fipy else {"available": False}
     n_steps = max(d["n_steps"], 1)
     per_step = (d["wall_time"] - sampler.spent) / n_steps
     cpu_per_step = cpu_time / n_steps
@@ -222,6 +223,7 @@ def measure(scenario, fipy_steps: int = 3, fipy: bool = True) -> dict:
         "step_over_fastest": cpu_per_step / fastest[fastest_name],
         "fipy_step_over_porefluid_step": fipy_time / cpu_per_step,
         "peak_memory_bytes": peak_memory,
+        "py_pde": peer,
     }
 
 
@@ -335,3 +337,55 @@ def sweep_speedup(scenario, n_scenes: int = SWEEP_SCENES, workers: int = 2) -> d
                                f"{failed[0].error}")
     return {"n_scenes": n_scenes, "workers": workers, "serial_time": times[1], "parallel_time": times[workers],
             "speedup": times[1] / times[workers], "load_average": os.getloadavg()[0]}
+
+
+def py_pde_peer(problem, scene, max_time_step: float, substeps: int = 20000) -> dict:
+    """py-pde, when it is installed, on the same pressure diffusion: what it can do at the run's time step.
+
+    py-pde has uniform grids and no masks, so it gets the equation without the sphere, c dP/dt =
+    div(k grad P) + S (D = k / c, a Gaussian source under the contact, P = 0 on the surface, no flux on
+    the walls), on a uniform ``CylindricalSymGrid`` with as many cells as the run's grid.  Its implicit
+    Euler iterates a fixed point, which cannot converge where D dt / h^2 >> 1 (water); its explicit
+    Euler is stable below h^2 / (4 D), so a step of the run costs ``max_time_step / (h^2 / (4 D))`` of
+    its steps.  The explicit step's CPU time is the difference of two runs (``substeps`` and a tenth of
+    them), so numba's compilation (about 2 s at every ``solve``) is not counted.
+    """
+    try:
+        import pde
+    except ImportError:
+        return {"available": False}
+    medium = scene.medium
+    grid_ = problem.grid
+    radius, depth = float(grid_.r_faces[-1]), float(-grid_.z_faces[0])
+    n_r = max(int(round(math.sqrt(grid_.n_cells * radius / depth))), 2)
+    n_z = max(int(round(grid_.n_cells / n_r)), 2)
+    grid = pde.CylindricalSymGrid(radius=radius, bounds_z=(-depth, 0.0), shape=(n_r, n_z))
+    diffusivity = medium.pressure_diffusivity
+    cell = max(radius / n_r, depth / n_z)
+    width = scene.diameter / 4.0
+    # A source whose steady pressure is ~1 kPa, the dense case's scale (a tiny one would let the implicit
+    # iteration "converge" within its tolerance at its first step).
+    amplitude = diffusivity * 1e3 / (width * width)
+    equation = pde.PDE({"p": f"{diffusivity!r} * laplace(p) "
+                             f"+ {amplitude!r} * exp(-(r**2 + (z + {width!r})**2) / {width * width!r})"},
+                       bc={"r": {"derivative": 0}, "z": [{"derivative": 0}, {"value": 0}]})
+    state = pde.ScalarField(grid, 0.0)
+    stiffness = diffusivity * max_time_step / (cell * cell)
+    try:
+        equation.solve(state, t_range=max_time_step, dt=max_time_step, solver="implicit", tracker=None)
+        implicit = "converged"
+    except Exception as exc:  # py-pde raises its own ConvergenceError (its module has moved between versions)
+        implicit = f"{type(exc).__name__}: {exc}"
+    stable = 0.25 * cell * cell / diffusivity
+
+    def explicit(count: int) -> float:
+        t0 = time.process_time()
+        equation.solve(state, t_range=count * stable, dt=stable, solver="euler", adaptive=False, tracker=None)
+        return time.process_time() - t0
+
+    short, long = explicit(max(substeps // 10, 1)), explicit(substeps)
+    per_substep = max(long - short, 0.0) / (substeps - max(substeps // 10, 1))
+    per_step = max_time_step / stable
+    return {"available": True, "version": pde.__version__, "shape": (n_r, n_z), "stiffness": stiffness,
+            "implicit": implicit, "explicit_substep_time": per_substep, "substeps_per_step": per_step,
+            "explicit_step_time": per_step * per_substep}

@@ -26,6 +26,20 @@ def test_benchmark_prints_every_figure(monkeypatch, capsys):
     for line in ("4.800 ms (2.24 pressure solves", "floor: one splu triangular solve           0.980 ms",
                  "32.000 ms (14 in the run)", "49.000 ms", "4.90", "10.20", "305.0 MiB"):
         assert line in printed, line
+    assert "py-pde: not installed (pip install py-pde to compare with it)" in printed
+
+
+def test_benchmark_prints_py_pde_when_it_is_there(monkeypatch, capsys):
+    peer = {"available": True, "version": "0.59.0", "shape": (136, 143), "stiffness": 1170.6,
+            "implicit": "ConvergenceError: Implicit Euler step did not converge.", "explicit_substep_time": 1.65e-4,
+            "substeps_per_step": 4682.6, "explicit_step_time": 0.7727}
+    monkeypatch.setattr(benchmark, "measure",
+                        lambda scenario, fipy_steps=3: dict(FIGURES, py_pde=peer, cpu_time_per_step=19.3e-3))
+    assert main(["benchmark", str(SCENARIOS / "dense_water.toml"), "--set", "numerics.cell_size=0.002"]) == 0
+    printed = capsys.readouterr().out
+    assert ("py-pde 0.59.0 (uniform 136 x 143 grid, no sphere): implicit Euler at the run's step "
+            "(D dt/h^2 = 1.17e+03): ConvergenceError") in printed
+    assert "4683 steps of 0.165 ms for one of the run's, 773 ms (40 x porefluid's step)" in printed
 
 
 def row(label, **values):

@@ -116,3 +116,15 @@ def test_sweep_speedup_runs_every_copy_on_each_worker_count():
     assert sweep["n_scenes"] == 2 and sweep["workers"] == 2
     assert sweep["serial_time"] > 0 and sweep["parallel_time"] > 0
     assert sweep["speedup"] == pytest.approx(sweep["serial_time"] / sweep["parallel_time"], rel=1e-12)
+
+
+def test_py_pde_is_reported_missing_when_it_does_not_import(monkeypatch):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "pde", None)  # import pde raises ImportError
+    assert benchmark.py_pde_peer(None, None, 1e-6) == {"available": False}
+
+
+def test_the_single_scene_benchmark_carries_the_py_pde_entry(measured):
+    _, m = measured
+    assert "available" in m["py_pde"]
