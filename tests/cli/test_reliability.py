@@ -300,6 +300,7 @@ def test_an_internal_error_is_one_line_exit_1(monkeypatch, capsys):
     assert line.startswith("error: ")
 
 
+@pytest.mark.slow
 def test_the_real_command_line_refuses_without_traceback(tmp_path):
     """One of each, through a real process (exit status and stderr as a shell sees them)."""
     (tmp_path / "bad.toml").write_bytes(b"name = \"x\xe9\"\n")

@@ -182,6 +182,7 @@ def partials(folder: Path) -> list[Path]:
     return sorted(folder.glob(".*.partial"))
 
 
+@pytest.mark.slow
 def test_sigkill_during_the_write_leaves_nothing_under_the_final_name(tmp_path, capsys):
     folder = tmp_path / "out"
     folder.mkdir()
@@ -195,6 +196,7 @@ def test_sigkill_during_the_write_leaves_nothing_under_the_final_name(tmp_path, 
     assert sorted(p.name for p in folder.iterdir()) == ["next.h5", "next.xmf"]  # the result and its ParaView sidecar
 
 
+@pytest.mark.slow
 def test_sigkill_while_overwriting_keeps_the_previous_result(result_file, tmp_path):
     before = result_file.read_bytes()
     kill_while_writing(result_file, tmp_path)

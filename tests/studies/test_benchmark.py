@@ -90,6 +90,7 @@ def test_the_step_clock_splits_the_steps_at_a_depth():
     assert math.isnan(clock.split(1.0)[1]) and clock.split(1.0)[2] == 0
 
 
+@pytest.mark.slow
 def test_the_suite_measures_each_case_and_fits_the_growth(monkeypatch):
     fast = benchmark._repeat
     monkeypatch.setattr(benchmark, "_repeat", lambda f, minimum_time=0.0, minimum_repeats=3: fast(f, 0.0, 3))

@@ -87,6 +87,7 @@ def test_bad_sweep_files_are_one_line_errors(tmp_path, scenario_dir):
     assert main(["sweep", str(empty)]) == 2
 
 
+@pytest.mark.slow
 def test_skip_and_resume_with_the_pool(tmp_path, scenario_dir):
     path = write_sweep(tmp_path, scenario_dir, '"impactor.speed" = [1.0, 2.0, 3.0]')
     sweep = load_sweep(path, tmp_path / "out")

@@ -127,6 +127,7 @@ def test_two_real_sweeps_into_one_folder_run_each_scene_once(tmp_path):
 
 
 # --------------------------------------------------------------------------- workers die with the sweep
+@pytest.mark.slow
 def test_killing_the_sweep_kills_its_workers(tmp_path):
     path = sweep_file(tmp_path, [1.0, 2.0], seconds_per_scene=20.0)
     parent = run_cli_background("sweep", path, "-j", "2", cwd=tmp_path)
