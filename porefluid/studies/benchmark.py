@@ -146,7 +146,6 @@ def fastest_solvers(matrix, rhs) -> dict[str, float]:
 def measure(scenario, fipy_steps: int = 3, fipy: bool = True) -> dict:
     """Run the scene and the reference kernels; return the timings (s) and their ratios."""
     from ..numerics import Simulation
-
     from ..numerics.cut_operator import factorize
 
     simulation = Simulation(scenario)
@@ -174,15 +173,14 @@ def measure(scenario, fipy_steps: int = 3, fipy: bool = True) -> dict:
         factor_time = time.process_time() - t0
         hot_floor = _repeat(lambda: lu.solve(rhs))
         fastest = fastest_solvers(matrix, rhs)
-        fastest_name = min(fastest, key=fastest.get)
+        fipy_time = (_fipy_step_time(problem, simulation.scene, rhs, max_time_step, fipy_steps) if fipy
+                     else math.nan)
     # The floor and porefluid's own solve timed between the run's steps (FloorSampler); CHOLMOD, when it is
     # installed and faster, only in the hot loop.
     triangular = float(np.median(sampler.floor_times)) if sampler.floor_times else hot_floor
     if sampler.fastest_times:
         fastest["splu, symmetric minimum degree"] = float(np.median(sampler.fastest_times))
-        fastest_name = min(fastest, key=fastest.get)
-        fipy_time = (_fipy_step_time(problem, simulation.scene, rhs, max_time_step, fipy_steps) if fipy
-                     else math.nan)
+    fastest_name = min(fastest, key=fastest.get)
     peer = py_pde_peer(problem, simulation.scene, max_time_step) if fipy else {"available": False}
     n_steps = max(d["n_steps"], 1)
     per_step = (d["wall_time"] - sampler.spent) / n_steps
@@ -355,10 +353,10 @@ def py_pde_peer(problem, scene, max_time_step: float, substeps: int = 20000) -> 
     except ImportError:
         return {"available": False}
     medium = scene.medium
-    grid_ = problem.grid
-    radius, depth = float(grid_.r_faces[-1]), float(-grid_.z_faces[0])
-    n_r = max(int(round(math.sqrt(grid_.n_cells * radius / depth))), 2)
-    n_z = max(int(round(grid_.n_cells / n_r)), 2)
+    run_grid = problem.grid
+    radius, depth = float(run_grid.r_faces[-1]), float(-run_grid.z_faces[0])
+    n_r = max(int(round(math.sqrt(run_grid.n_cells * radius / depth))), 2)
+    n_z = max(int(round(run_grid.n_cells / n_r)), 2)
     grid = pde.CylindricalSymGrid(radius=radius, bounds_z=(-depth, 0.0), shape=(n_r, n_z))
     diffusivity = medium.pressure_diffusivity
     cell = max(radius / n_r, depth / n_z)

@@ -166,6 +166,8 @@ def first_slow_time(time, velocity, impact_speed: float, fraction: float = STOP_
     rest soon), so a sphere that creeps on below 0.05 V, as one does once its bed has dilated to the
     critical state and it sinks towards its static bearing depth, has no run stop time but a t_end.
     """
+    from ..numerics.controller import stop_crossing
+
     time, velocity = np.asarray(time, dtype=float), np.asarray(velocity, dtype=float)
     threshold = fraction * impact_speed
     below = np.flatnonzero(velocity <= threshold)
@@ -174,8 +176,7 @@ def first_slow_time(time, velocity, impact_speed: float, fraction: float = STOP_
     k = int(below[0])
     if k == 0:
         return float(time[0])
-    v0, v1 = velocity[k - 1], velocity[k]
-    return float(time[k - 1] + (v0 - threshold) / (v0 - v1) * (time[k] - time[k - 1]))
+    return float(stop_crossing(time[k - 1], velocity[k - 1], velocity[k], time[k] - time[k - 1], threshold))
 
 
 def static_sinking_depth(impact: DenseImpact) -> float:
