@@ -9,8 +9,8 @@ pressure equation of each operator in use and Newton's law in BDF form::
     R_U = c1 U - (c2 U^n - c3 U^{n-1}) - dt a(delta(U), U, P)
 
 A chord--Newton iteration drives both to zero: the pressure block with a
-factor of (c1/dt) M + K [+ diag(-V dS/dP), refreshed when the dilatancy
-closure makes the iteration contract slower than 0.5], Newton's law through
+factor of (c1/dt) M + K [+ diag(-V dS/dP) in the stiff modes, made at the
+step's start and again when the iteration contracts slower than 0.5], Newton's law through
 the pressure's linear response to U (a second right-hand side, solved only
 when the factors change, and kept from step to step), Anderson mixing of the
 last iterates, so the coupling is fully implicit at a few solves a step.
@@ -18,8 +18,9 @@ last iterates, so the coupling is fully implicit at a few solves a step.
 What keeps a step cheap: the iteration starts from a quadratic extrapolation
 in time of the speed and of each operator's field; it stops once the error
 left, estimated from the last contraction, is below the tolerances (usually
-after the second iteration); and a factor that must be made anyway (a new
-lattice position) takes the closure's current diagonal.
+after the second iteration, or after the first where an earlier step measured
+a fast contraction); and a factor that must be made anyway (a new lattice
+position) takes the closure's current diagonal.
 """
 
 from __future__ import annotations
@@ -55,6 +56,9 @@ ANDERSON_DEPTH = 3
 ESTIMATE_CONTRACTION = 0.5
 #: Iterations the lattice (factors without the closure) gets before the closure goes into the factors.
 LATTICE_PATIENCE = 12
+#: Steps in a row the lattice's iteration may stop after its first correction, judged on the contraction last
+#: measured, before a step iterates twice again to measure it afresh.
+FIRST_ITERATION_STOPS = 8
 #: Steps in the stiff mode before the lattice is tried again.
 LATTICE_RETRY = 25
 #: A contact radius below this many core cells is solved with the exact operator, not the lattice.
@@ -121,6 +125,8 @@ class SolverMemory:
     refreshes: int = 0             # factors made with the closure's diagonal, over the run
     stiff_steps: int = 0           # steps whose closure needed its diagonal in the factors
     steps_since_stiff: int = 0
+    contraction: tuple | None = None  # (speed, fields): the last lattice step's measured contraction
+    first_iteration_stops: int = 0    # steps in a row stopped on it since it was measured
 
 
 @dataclass(frozen=True)
@@ -466,6 +472,20 @@ def remaining_error(change: float, previous: float) -> float:
     return change * theta / (1.0 - theta) if theta <= ESTIMATE_CONTRACTION else math.inf
 
 
+def first_iteration_error(change: float, contraction: float) -> float:
+    """The error left after a first change of this size, judged on a contraction measured at an earlier step.
+
+    Hairer & Wanner's first-iteration estimate (Solving ODEs II, IV.8, as in RADAU5): (theta / (1 - theta))^0.8
+    times the change, the exponent a margin for a contraction that has grown since it was measured.  Infinite
+    when that contraction was too slow to tell (above :data:`ESTIMATE_CONTRACTION`).
+    """
+    if change == 0.0:
+        return 0.0
+    if not 0.0 <= contraction <= ESTIMATE_CONTRACTION:
+        return math.inf
+    return change * max(contraction / (1.0 - contraction), 1e-16) ** 0.8
+
+
 def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acceleration_now: float,
                  previous: tuple[float, float] | None, dt: float, coefficients, history: History,
                  memory: SolverMemory) -> StepResult:
@@ -618,6 +638,7 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
 
         state = evaluate(u, fields)
         response, previous_correction, previous_step_u, refreshes = None, math.inf, math.inf, 0
+        previous_length = 1.0
         def response_key():
             return ops.members, weight, memory.closure_tag if mode != "lattice" else 0
 
@@ -636,9 +657,14 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
             # (only the stiff modes' factors and the undrained form's local solve read it)
             stiffness = with_pin(source.scatter(state["stiffness_active"], beds[0])
                                  if closure and (carries_closure or form == "undrained") else None)
-            if carries_closure and (mode == "exact" and iteration == 1 or memory.closure_diagonal is None):
-                # The exact operator is new every step, and a first stiff step has no diagonal yet: the
-                # factor carries the closure's current one.
+            if carries_closure and iteration == 1:
+                # The factor of a stiff step carries the closure's diagonal at the step's start.  The exact
+                # operator is new every step anyway.  The nearest position's factor used to be kept from step
+                # to step until the iteration slowed, but its diagonal was then a step old: the chord contracted
+                # by 0.2-0.4 an iteration and asked for fresh factors at almost every step all the same
+                # (loose_water at D/32 to 0.1 s: 1 223 refreshes in 1 256 steps, 9.4 iterations a step; with
+                # the diagonal of the step's start, 1 292 and 5.1).  A step that needs the factors of both
+                # kinds: a factorisation a step, then a Newton contraction of about 0.1.
                 ops.refresh(stiffness)
                 response = None
             closed = closed_of(geometry)
@@ -672,7 +698,7 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
                 # Backtracking: the closure is steep where the grains lose contact, and a full
                 # Newton step can overshoot across it; accept the first step that lowers the residual.
                 # The stiff modes keep the plain chord step of porefluid 0.3.0 (no Anderson mixing, a linear
-                # predictor, the exact operator's factor refreshed at its first iteration): with the lattice
+                # predictor, the factor refreshed at the first iteration): with the lattice
                 # mode's mixing and predictor the iteration stalled where the grains lose contact
                 # (loose_water at D/24, t = 0.21 s).
                 for _ in range(LINE_SEARCH_HALVINGS):
@@ -698,19 +724,38 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
             logger.debug("%s iteration %d: correction %.3g, U step %.3g, step length %g, residual %.3g",
                          mode, iteration, correction, step_u, length, state["norm"])
             change_u = abs(length * step_u)
+            if mode == "lattice" and form != "undrained" and iteration == 2:
+                # How much the second correction leaves of the first: the contraction a first-iteration stop
+                # of the next steps is judged on.
+                memory.contraction = (change_u / previous_step_u if previous_step_u > 0.0 else 0.0,
+                                      correction / previous_correction if previous_correction > 0.0 else 0.0)
+                memory.first_iteration_stops = 0
             if change_u <= tolerance_u and (not closure or correction <= num.closure_tolerance):
                 return ops, u, fields, iteration, state
             # (the lattice takes full steps: no line search there)
-            chord = mode == "lattice" and form != "undrained"
+            chord = form != "undrained" and (mode == "lattice" or length == 1.0 and previous_length == 1.0)
+            if (iteration == 1 and mode == "lattice" and form != "undrained" and memory.contraction is not None
+                    and ops.members == memory.members and memory.first_iteration_stops < FIRST_ITERATION_STOPS
+                    and first_iteration_error(change_u, memory.contraction[0]) <= tolerance_u
+                    and (not closure
+                         or first_iteration_error(correction, memory.contraction[1]) <= num.closure_tolerance)):
+                # The error left after one correction, from the contraction the last measured step had (the
+                # first iteration's stopping test of Radau IIA codes; Hairer & Wanner, Solving ODEs II, IV.8):
+                # where the closure's feedback is weak (a gas at low pressure: the second correction is 1e-6
+                # of the first) the second iteration only confirms the first, at the cost of two solves.
+                # The contraction is measured afresh every FIRST_ITERATION_STOPS steps and at every change
+                # of lattice interval (whose start is a neighbour's field, not an extrapolation).
+                memory.first_iteration_stops += 1
+                return ops, u, fields, iteration, state
             if (iteration > 1 and chord
                     and remaining_error(change_u, previous_step_u) <= tolerance_u
                     and (not closure or remaining_error(correction, previous_correction) <= num.closure_tolerance)):
                 # Contracting fast: the error left is below the tolerance already (one solve saved).  Only
-                # for the lattice's chord iteration, which contracts linearly and alike in every cell: a
-                # backtracked step's change is small because it was shortened (taken as contraction, it let
-                # loose_water's 5 cm probe ring for 25 steps at t = 0.2 s, 7 % above the converged value),
-                # and the undrained form's per-cell Newton converges unevenly (the gas-state law was met to
-                # 4e-5 of its scale instead of 2e-9).
+                # where the changes measure the contraction: the lattice's chord iteration, and a stiff
+                # step whose last two steps were full.  A backtracked step's change is small because it was
+                # shortened (taken as contraction, it let loose_water's 5 cm probe ring for 25 steps at
+                # t = 0.2 s, 7 % above the converged value), and the undrained form's per-cell Newton
+                # converges unevenly (the gas-state law was met to 4e-5 of its scale instead of 2e-9).
                 return ops, u, fields, iteration, state
             if closure and mode == "lattice" and iteration >= LATTICE_PATIENCE:
                 return None  # too stiff for the lattice's factors: the closure must be in them
@@ -720,7 +765,7 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
                 ops.refresh(stiffness)
                 refreshes += 1
                 response = None
-            previous_correction, previous_step_u = correction, change_u
+            previous_correction, previous_step_u, previous_length = correction, change_u, length
         raise ConvergenceError(f"{scene.name}: the pressure-sphere-packing iteration did not converge in "
                               f"{num.max_closure_iterations} iterations (numerics.max_closure_iterations; "
                               f"last relative correction {correction:.2g})")

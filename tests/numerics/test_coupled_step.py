@@ -112,11 +112,12 @@ def test_a_step_that_does_not_converge_says_so(default):
 
 @pytest.mark.slow
 def test_the_controller_halves_a_step_that_does_not_converge():
-    """With 3 iterations a step, some steps fail; halved, they pass, and the run is the same to ~1e-3."""
+    """With one iteration fewer than the hardest step needs, some steps fail; halved, they pass, and the run is
+    the same to ~1e-3."""
     base = load_scenario(SCENARIOS / "dense_water.toml", COARSE + ["numerics.cell_size=0.002"])
     reference = Simulation(base).run()
     starved = Simulation(dataclasses.replace(base, numerics=dataclasses.replace(
-        base.numerics, max_closure_iterations=3))).run()
+        base.numerics, max_closure_iterations=reference.diagnostics["max_coupling_evaluations"] - 1))).run()
     assert reference.diagnostics["rejected_steps"] == 0
     assert starved.diagnostics["rejected_steps"] > 0
     for key in ("max_penetration", "max_deceleration"):

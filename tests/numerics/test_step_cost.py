@@ -69,6 +69,31 @@ def test_the_error_estimate_stops_earlier_at_the_tolerances_error(dense_runs):
 
 
 @pytest.mark.slow
+def test_the_first_iteration_stop_saves_iterations_at_the_same_result():
+    """A step stopped after one correction, judged on the contraction an earlier step measured, is the step
+    that would have iterated once more (Hairer & Wanner's first-iteration test)."""
+    default = run("dense_water.toml", DENSE)
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(cs, "FIRST_ITERATION_STOPS", 0)  # every step iterates at least twice, as before
+        twice = run("dense_water.toml", DENSE)
+    d, t = default.diagnostics, twice.diagnostics
+    assert d["n_steps"] == t["n_steps"]
+    # Measured at this D/32: 1 353 iterations against 1 413, 2 408 solves against 2 528 (at D/96, 1.95
+    # iterations a step against 2.25: `porefluid benchmark`).
+    assert d["coupling_evaluations"] < 0.98 * t["coupling_evaluations"]
+    assert d["n_triangular_solves"] < 0.98 * t["n_triangular_solves"]
+    assert_same_summary(default, twice, rtol=1e-6)  # measured: 4e-9
+
+
+def test_the_first_iteration_error_is_the_contraction_s_estimate_with_its_margin():
+    # theta / (1 - theta) raised to 0.8 (RADAU5's margin), times the change.
+    assert cs.first_iteration_error(1e-6, 0.2) == pytest.approx(1e-6 * 0.25 ** 0.8, rel=1e-12)
+    assert cs.first_iteration_error(1e-6, 0.01) > 1e-6 * 0.01  # the margin: above the plain estimate
+    assert cs.first_iteration_error(1e-6, 0.6) == math.inf     # too slow to tell
+    assert cs.first_iteration_error(0.0, 0.6) == 0.0
+
+
+@pytest.mark.slow
 def test_a_lattice_step_takes_few_iterations_and_solves(dense_runs):
     d = dense_runs[0].diagnostics
     # Each iteration solves both lattice members; the speed's response is a second column of the first solve.
@@ -86,10 +111,12 @@ def loose_run():
 def test_the_stiff_mode_refactorises_rarely(loose_run):
     d = loose_run.diagnostics
     assert d["stiff_steps"] > 0.8 * d["n_steps"]  # the scene the rule is for
-    # Measured 1.15 a step (889 in 771) with the sphere's load in the closure's stress, which liquefies more
-    # of this bed; 0.68 without it (527), 1.7 with fresh factors below a contraction of 0.1 (1296), and 0.40
-    # with Anderson mixing in the stiff mode, whose iteration stalled in the 300 ms loose run (coupled_step).
-    assert d["n_factorizations"] < 1.5 * d["n_steps"]
+    # A stiff step's factor carries the closure's diagonal at the step's start: measured 1.05 factorisations
+    # a step (809 in 771) and 6.1 iterations.  With the diagonal kept from step to step until the iteration
+    # slowed (commit d377d05): 1.15 and 10.0, almost every step refreshing later in its iteration.  Anderson
+    # mixing in the stiff mode (0.40 factorisations a step) stalled in the 300 ms loose run (coupled_step).
+    assert d["n_factorizations"] < 1.2 * d["n_steps"]
+    assert d["coupling_evaluations"] < 7.5 * d["n_steps"]
     assert d["closure_refreshes"] <= d["n_factorizations"]
 
 
