@@ -625,13 +625,18 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
             # Each operator takes the source in its own bed (a cell its sphere covers gets none).
             residuals = [s + source.scatter(rate, b) - ops.apply(m, f, closed_of(geometry))
                          for m, f, s, b in zip(ops.members, fields_trial, stored, beds)]
-            bed = geometry.derived.get("bed")
-            if bed is None:
-                bed = geometry.derived["bed"] = np.flatnonzero(geometry.cover.cells.ravel() < 1.0)
+            bed = bed_of(geometry)
             judged = bed if free is None else bed[free[bed]]  # a pinned cell's residual is its vapour's rate
             norm = max(float(np.linalg.norm(r[judged])) for r in residuals)
             return dict(pen=pen, geometry=geometry, source=source, stiffness_active=stiffness_active,
                         by_speed_active=by_speed_active, residuals=residuals, norm=norm, bed=bed)
+
+        def bed_of(geometry: Geometry) -> np.ndarray:
+            """The cells with bed in them (the sphere does not cover them whole)."""
+            bed = geometry.derived.get("bed")
+            if bed is None:
+                bed = geometry.derived["bed"] = np.flatnonzero(geometry.cover.cells.ravel() < 1.0)
+            return bed
 
         def closed_of(geometry: Geometry):
             return geometry.cover.axial[-1] if problem.cut is None else None
@@ -716,13 +721,15 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
                     # Anderson mixing of the last few iterates: the closure's weak feedback, which the
                     # factors leave out, otherwise costs a linear iteration.
                     u, fields = mixer.mix(u, fields, corrections, step_u)
-                state = evaluate(u, fields)
+                # The new state is evaluated only if the iteration goes on (below): the convergence test
+                # reads the corrections, and the step's result is evaluated once more after it anyway.
+                state = None
             # Judged on the bed: inside the sphere the field is only an extension of it.
-            bed = state["bed"]
+            bed = state["bed"] if state is not None else bed_of(problem.geometry((pen_old + dt * u) / c1))
             scale = max(max(float(np.max(np.abs(f[bed]))) for f in fields), 1e-300)
             correction = length * max(float(np.max(np.abs(c[bed]))) for c in corrections) / scale
             logger.debug("%s iteration %d: correction %.3g, U step %.3g, step length %g, residual %.3g",
-                         mode, iteration, correction, step_u, length, state["norm"])
+                         mode, iteration, correction, step_u, length, state["norm"] if state else math.nan)
             change_u = abs(length * step_u)
             if mode == "lattice" and form != "undrained" and iteration == 2:
                 # How much the second correction leaves of the first: the contraction a first-iteration stop
@@ -731,7 +738,7 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
                                       correction / previous_correction if previous_correction > 0.0 else 0.0)
                 memory.first_iteration_stops = 0
             if change_u <= tolerance_u and (not closure or correction <= num.closure_tolerance):
-                return ops, u, fields, iteration, state
+                return ops, u, fields, iteration, state if state is not None else {"bed": bed}
             # (the lattice takes full steps: no line search there)
             chord = form != "undrained" and (mode == "lattice" or length == 1.0 and previous_length == 1.0)
             if (iteration == 1 and mode == "lattice" and form != "undrained" and memory.contraction is not None
@@ -746,7 +753,7 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
                 # The contraction is measured afresh every FIRST_ITERATION_STOPS steps and at every change
                 # of lattice interval (whose start is a neighbour's field, not an extrapolation).
                 memory.first_iteration_stops += 1
-                return ops, u, fields, iteration, state
+                return ops, u, fields, iteration, state if state is not None else {"bed": bed}
             if (iteration > 1 and chord
                     and remaining_error(change_u, previous_step_u) <= tolerance_u
                     and (not closure or remaining_error(correction, previous_correction) <= num.closure_tolerance)):
@@ -756,7 +763,7 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
                 # shortened (taken as contraction, it let loose_water's 5 cm probe ring for 25 steps at
                 # t = 0.2 s, 7 % above the converged value), and the undrained form's per-cell Newton
                 # converges unevenly (the gas-state law was met to 4e-5 of its scale instead of 2e-9).
-                return ops, u, fields, iteration, state
+                return ops, u, fields, iteration, state if state is not None else {"bed": bed}
             if closure and mode == "lattice" and iteration >= LATTICE_PATIENCE:
                 return None  # too stiff for the lattice's factors: the closure must be in them
             slow = iteration > 1 and correction > SLOW_CONTRACTION * previous_correction
@@ -766,6 +773,8 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
                 refreshes += 1
                 response = None
             previous_correction, previous_step_u, previous_length = correction, change_u, length
+            if state is None:
+                state = evaluate(u, fields)
         raise ConvergenceError(f"{scene.name}: the pressure-sphere-packing iteration did not converge in "
                               f"{num.max_closure_iterations} iterations (numerics.max_closure_iterations; "
                               f"last relative correction {correction:.2g})")
