@@ -39,8 +39,9 @@ def sphere_bearing_stress(immersed_weight: float, contact_radius: float) -> floa
     (Terzaghi, Theoretical Soil Mechanics, 1943, ch. VIII): at rest the stress
     the sphere puts on them is its immersed weight over its contact area,
     taken uniform over the zone.  The dynamic part of the load (m times the
-    deceleration) is left out.  Zero before contact and for a sphere lighter
-    than the fluid it displaces.
+    deceleration) is left out: with it the loose sphere of Fig. 1 stopped at
+    1 D in 33 ms instead of sinking (README, the loose case).  Zero before
+    contact and for a sphere lighter than the fluid it displaces.
     """
     if contact_radius <= 0.0:
         return 0.0
