@@ -203,6 +203,10 @@ class Source:
 
     def evaluate(self, pressure: np.ndarray):
         """(S, -dS/dP, dS/dU, ln(phi)) on the active cells, per unit volume of bed (ln(phi) None if frozen)."""
+        return self.evaluate_active(pressure[self.active])
+
+    def evaluate_active(self, pressure_active: np.ndarray):
+        """:meth:`evaluate` from the pressure on the active cells alone (the source reads no other)."""
         if not self.evolving:
             rate = -self.alpha * self.shear_rate * self.packing_excess
             return rate, np.zeros_like(rate), (rate / self.speed if self.speed else rate * 0.0), None
@@ -210,7 +214,7 @@ class Source:
         remainder = self.remainder[idx]
         k = dt * alpha * self.shear_rate
         if self.closure:
-            stress, stress_slope = grain_stress(self.problem.geostatic_stress[idx] + self.sphere_load - pressure[idx],
+            stress, stress_slope = grain_stress(self.problem.geostatic_stress[idx] + self.sphere_load - pressure_active,
                                                 self.collisional_stress)
             phi_eq = equilibrium_packing(self.phi_c, self.viscosity, self.shear_rate, stress)
         else:
@@ -455,6 +459,20 @@ class AndersonMixer:
         return float(mixed[-1]), [mixed[k * n:(k + 1) * n] for k in range(len(fields))]
 
 
+def largest_on_bed(values: np.ndarray, bed: np.ndarray) -> float:
+    """max |values| over the bed cells (indices, increasing): the largest of all, unless it lies inside the sphere.
+
+    The bed is almost every cell; the largest value is looked up over all of them first, which costs one pass
+    instead of a gather of the bed's ~20 000 indices.
+    """
+    magnitude = np.abs(values)
+    where = int(np.argmax(magnitude))
+    position = int(np.searchsorted(bed, where))
+    if position < len(bed) and bed[position] == where:
+        return float(magnitude[where])
+    return float(np.max(magnitude[bed], initial=0.0))
+
+
 def remaining_error(change: float, previous: float) -> float:
     """The distance still to go to a fixed point after a change of this size, from the last contraction.
 
@@ -588,10 +606,6 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
                 return stiffness
             return pin if stiffness is None else stiffness + pin
 
-        def pressure_at(u_trial: float, fields_trial):
-            pen = (pen_old + dt * u_trial) / c1
-            return pen, sum(w * f for w, f in zip(ops.weights(pen), fields_trial))
-
         def newton_residual(u_trial: float, fields_trial, geometry: Geometry):
             # Newton's law reads the pressure on the sphere's surface only: it is formed there alone, at
             # the trial penetration's weights, and held at the fluid's cavitation bound (which cells the
@@ -617,19 +631,30 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
 
         def evaluate(u_trial: float, fields_trial):
             """Everything at a trial state: its geometry, source and the operators' residuals."""
-            pen, pressure = pressure_at(u_trial, fields_trial)
+            pen = (pen_old + dt * u_trial) / c1
             geometry = problem.geometry(pen)
             source = Source(problem, geometry, u_trial, dt, coefficients, history, remainder, last_packing[0])
-            rate, stiffness_active, by_speed_active, log_active = source.evaluate(pressure)
+            # The source reads the (interpolated) pressure on its active cells only.
+            active = source.active
+            pressure_active = sum(w * f[active] for w, f in zip(ops.weights(pen), fields_trial))
+            rate, stiffness_active, by_speed_active, log_active = source.evaluate_active(pressure_active)
             last_packing[0] = log_active
-            # Each operator takes the source in its own bed (a cell its sphere covers gets none).
-            residuals = [s + source.scatter(rate, b) - ops.apply(m, f, closed_of(geometry))
-                         for m, f, s, b in zip(ops.members, fields_trial, stored, beds)]
-            bed = bed_of(geometry)
-            judged = bed if free is None else bed[free[bed]]  # a pinned cell's residual is its vapour's rate
-            norm = max(float(np.linalg.norm(r[judged])) for r in residuals)
+            # Each operator takes the source in its own bed (a cell its sphere covers gets none):
+            # stored + V S - (c M + K) P, formed in the product's array.
+            residuals = []
+            for m, f, s, b in zip(ops.members, fields_trial, stored, beds):
+                r = ops.apply(m, f, closed_of(geometry))
+                np.subtract(s, r, out=r)
+                r[active] += rate * (source.bed_volume if b is None else b[active])
+                residuals.append(r)
             return dict(pen=pen, geometry=geometry, source=source, stiffness_active=stiffness_active,
-                        by_speed_active=by_speed_active, residuals=residuals, norm=norm, bed=bed)
+                        by_speed_active=by_speed_active, residuals=residuals, bed=bed_of(geometry))
+
+        def norm_of(state) -> float:
+            """The largest operator residual's norm on the bed (a pinned cell's residual is its vapour's rate)."""
+            bed = state["bed"]
+            judged = bed if free is None else bed[free[bed]]
+            return max(float(np.linalg.norm(r[judged])) for r in state["residuals"])
 
         def bed_of(geometry: Geometry) -> np.ndarray:
             """The cells with bed in them (the sphere does not cover them whole)."""
@@ -706,9 +731,11 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
                 # predictor, the factor refreshed at the first iteration): with the lattice
                 # mode's mixing and predictor the iteration stalled where the grains lose contact
                 # (loose_water at D/24, t = 0.21 s).
+                state_norm = norm_of(state)
                 for _ in range(LINE_SEARCH_HALVINGS):
                     trial = evaluate(u + length * step_u, [f + length * d for f, d in zip(fields, steps)])
-                    if trial["norm"] <= state["norm"] * (1.0 - 1e-4 * length) or trial["norm"] == 0.0:
+                    trial_norm = norm_of(trial)
+                    if trial_norm <= state_norm * (1.0 - 1e-4 * length) or trial_norm == 0.0:
                         break
                     length *= 0.5
                 u += length * step_u
@@ -726,10 +753,11 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
                 state = None
             # Judged on the bed: inside the sphere the field is only an extension of it.
             bed = state["bed"] if state is not None else bed_of(problem.geometry((pen_old + dt * u) / c1))
-            scale = max(max(float(np.max(np.abs(f[bed]))) for f in fields), 1e-300)
-            correction = length * max(float(np.max(np.abs(c[bed]))) for c in corrections) / scale
+            scale = max(max(largest_on_bed(f, bed) for f in fields), 1e-300)
+            correction = length * max(largest_on_bed(c, bed) for c in corrections) / scale
             logger.debug("%s iteration %d: correction %.3g, U step %.3g, step length %g, residual %.3g",
-                         mode, iteration, correction, step_u, length, state["norm"] if state else math.nan)
+                         mode, iteration, correction, step_u, length,
+                         norm_of(state) if state is not None and logger.isEnabledFor(logging.DEBUG) else math.nan)
             change_u = abs(length * step_u)
             if mode == "lattice" and form != "undrained" and iteration == 2:
                 # How much the second correction leaves of the first: the contraction a first-iteration stop

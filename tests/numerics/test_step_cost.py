@@ -127,6 +127,15 @@ def test_the_stiff_mode_result_is_the_converged_one(loose_run):
 
 
 # --------------------------------------------------------------------------- the algebra
+def test_the_largest_value_on_the_bed_is_the_gathered_one():
+    rng = np.random.default_rng(3)
+    values = rng.normal(size=200)
+    values[17] = -50.0                              # the largest of all, inside the sphere below
+    for bed in (np.arange(200), np.setdiff1d(np.arange(200), [17]), np.setdiff1d(np.arange(200), [17, 18, 90])):
+        assert cs.largest_on_bed(values, bed) == np.max(np.abs(values[bed]))
+    assert cs.largest_on_bed(values, np.array([], dtype=int)) == 0.0
+
+
 def reference_anderson(images, updates):
     """Anderson's mix from its definition: the whole history as arrays, the least squares by lstsq."""
     g, x = np.array(updates), np.array(images)
