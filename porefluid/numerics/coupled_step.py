@@ -693,8 +693,8 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
                 # to step until the iteration slowed, but its diagonal was then a step old: the chord contracted
                 # by 0.2-0.4 an iteration and asked for fresh factors at almost every step all the same
                 # (loose_water at D/32 to 0.1 s: 1 223 refreshes in 1 256 steps, 9.4 iterations a step; with
-                # the diagonal of the step's start, 1 292 and 5.1).  A step that needs the factors of both
-                # kinds: a factorisation a step, then a Newton contraction of about 0.1.
+                # the diagonal of the step's start, 1 292 and 5.1).  A stiff step now costs one factorisation,
+                # and its iteration then contracts by about 0.1 an iteration.
                 ops.refresh(stiffness)
                 response = None
             closed = closed_of(geometry)
