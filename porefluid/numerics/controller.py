@@ -60,7 +60,7 @@ class SimulationResult:
     snapshot_packing: np.ndarray | None
     summary: Summary
     diagnostics: dict = field(default_factory=dict)
-    snapshot_vapour: np.ndarray | None = None  # vapour per unit volume of bed, only when something cavitated
+    snapshot_vapour: np.ndarray | None = None  # vapour per unit cell volume, only when something cavitated
 
     @property
     def scenario(self) -> Scenario:

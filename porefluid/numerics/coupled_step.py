@@ -681,6 +681,14 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
             response = memory.response
         mixer = AndersonMixer(ANDERSON_DEPTH)
         carries_closure = (closure or pin is not None) and mode != "lattice"
+        # The lattice's chord iteration: full steps, alike in every cell (the undrained form's per-cell Newton
+        # is not one).
+        lattice_chord = mode == "lattice" and form != "undrained"
+
+        def finished():
+            # (a converged lattice iteration leaves its last state unevaluated: only its bed is read)
+            return ops, u, fields, iteration, state if state is not None else {"bed": bed}
+
         for iteration in range(1, num.max_closure_iterations + 1):
             geometry, source = state["geometry"], state["source"]
             # -d(V S)/dP in the operator's own bed (the mean's, with two operators).
@@ -759,17 +767,17 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
                          mode, iteration, correction, step_u, length,
                          norm_of(state) if state is not None and logger.isEnabledFor(logging.DEBUG) else math.nan)
             change_u = abs(length * step_u)
-            if mode == "lattice" and form != "undrained" and iteration == 2:
+            if lattice_chord and iteration == 2:
                 # How much the second correction leaves of the first: the contraction a first-iteration stop
                 # of the next steps is judged on.
                 memory.contraction = (change_u / previous_step_u if previous_step_u > 0.0 else 0.0,
                                       correction / previous_correction if previous_correction > 0.0 else 0.0)
                 memory.first_iteration_stops = 0
             if change_u <= tolerance_u and (not closure or correction <= num.closure_tolerance):
-                return ops, u, fields, iteration, state if state is not None else {"bed": bed}
+                return finished()
             # (the lattice takes full steps: no line search there)
-            chord = form != "undrained" and (mode == "lattice" or length == 1.0 and previous_length == 1.0)
-            if (iteration == 1 and mode == "lattice" and form != "undrained" and memory.contraction is not None
+            chord = lattice_chord or (form != "undrained" and length == 1.0 and previous_length == 1.0)
+            if (iteration == 1 and lattice_chord and memory.contraction is not None
                     and ops.members == memory.members and memory.first_iteration_stops < FIRST_ITERATION_STOPS
                     and first_iteration_error(change_u, memory.contraction[0]) <= tolerance_u
                     and (not closure
@@ -781,7 +789,7 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
                 # The contraction is measured afresh every FIRST_ITERATION_STOPS steps and at every change
                 # of lattice interval (whose start is a neighbour's field, not an extrapolation).
                 memory.first_iteration_stops += 1
-                return ops, u, fields, iteration, state if state is not None else {"bed": bed}
+                return finished()
             if (iteration > 1 and chord
                     and remaining_error(change_u, previous_step_u) <= tolerance_u
                     and (not closure or remaining_error(correction, previous_correction) <= num.closure_tolerance)):
@@ -791,7 +799,7 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
                 # shortened (taken as contraction, it let loose_water's 5 cm probe ring for 25 steps at
                 # t = 0.2 s, 7 % above the converged value), and the undrained form's per-cell Newton
                 # converges unevenly (the gas-state law was met to 4e-5 of its scale instead of 2e-9).
-                return ops, u, fields, iteration, state if state is not None else {"bed": bed}
+                return finished()
             if closure and mode == "lattice" and iteration >= LATTICE_PATIENCE:
                 return None  # too stiff for the lattice's factors: the closure must be in them
             slow = iteration > 1 and correction > SLOW_CONTRACTION * previous_correction

@@ -96,7 +96,8 @@ class SnapshotTracker:
     """Whole pressure fields at evenly spaced simulation times, and the last one.
 
     With ``cell_volumes``, also the vapour fraction theta / V_cell of each cell (the pores' vapour per unit
-    volume of bed); :attr:`any_vapour` says whether any snapshot holds some.
+    volume of the whole cell, the sphere's part included, so that its volume integral is the vapour volume);
+    :attr:`any_vapour` says whether any snapshot holds some.
     """
 
     def __init__(self, n_snapshots: int, end_time: float, store_packing: bool,

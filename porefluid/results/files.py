@@ -19,7 +19,7 @@ coordinates as they are.  Layout (SI units; every variable has ``units`` and
     /fields/r, /fields/z   (r), (z)                  m    the cell centres again, as coordinates
     /fields/pressure       (snapshot_time, z, r)     Pa
     /fields/packing_fraction  the same dimensions, only when the packing evolves
-    /fields/vapour_fraction   the same dimensions, only when the run cavitated: vapour per unit bed volume
+    /fields/vapour_fraction   the same dimensions, only when the run cavitated: vapour per unit cell volume
     /probes/probe          (probe)                   1    probe index; probe_r, probe_z: where each is
     /probes/time           (time)                    s
     /probes/position       (probe, position_component)  m  (r, z) of each probe
@@ -601,7 +601,7 @@ def write_result(path: str | Path, result) -> Path:
                 _dataset(fields, "packing_fraction", result.snapshot_packing, "1", "packing fraction of the grains")
             if result.snapshot_vapour is not None:
                 _dataset(fields, "vapour_fraction", result.snapshot_vapour, "1", "vapour fraction of the bed",
-                         "volume of vapour (a gas: vacuum) in the pores per unit volume of bed, where the absolute "
+                         "volume of vapour (a gas: vacuum) in the pores per unit cell volume, where the absolute "
                          "pressure is held at the vapour pressure (a gas: zero)")
 
             if len(result.probe_positions):
