@@ -56,6 +56,16 @@ def numbers_table(numbers) -> list[tuple[str, str]]:
     return rows
 
 
+def model_constants_table(medium) -> list[tuple[str, str]]:
+    """The contact law's constants as the scene resolves them: alpha, and A at phi0 and at phi_c (with a friction
+    angle A(beta), tan beta = tan beta0 + alpha dphi; without one, model.bearing_factor at both)."""
+    return [
+        ("dilatancy constant alpha", format_value(medium.dilatancy_constant)),
+        ("bearing factor A at phi0", format_value(medium.bearing_factor)),
+        ("bearing factor A0 at phi_c", format_value(medium.critical_bearing_factor)),
+    ]
+
+
 def print_rows(rows, stream=None) -> None:
     stream = stream or sys.stdout
     width = max(len(label) for label, _ in rows)

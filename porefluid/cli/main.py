@@ -26,7 +26,7 @@ from .. import __version__
 from ..extras import MissingExtraError
 from ..scenario.loading import load_scenario
 from ..scenario.schema import ScenarioError
-from .common import UsageError, add_quiet_argument, numbers_table, print_rows, summary_rows
+from .common import UsageError, add_quiet_argument, model_constants_table, numbers_table, print_rows, summary_rows
 from .progress import SceneBar
 
 logger = logging.getLogger("porefluid")
@@ -57,7 +57,7 @@ def _cmd_info(args) -> int:
     scenario = load_scenario(args.scenario, args.set)
     print(f"{scenario.name}: {scenario.description.strip().splitlines()[0] if scenario.description.strip() else ''}")
     scene = resolve(scenario)
-    print_rows(numbers_table(scene.numbers))
+    print_rows(numbers_table(scene.numbers) + model_constants_table(scene.medium))
     for warning in validity_warnings(scene):
         print(f"  warning: {warning}")
     return 0

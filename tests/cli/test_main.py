@@ -65,6 +65,15 @@ def test_info_prints_the_dimensionless_numbers(capsys):
         assert label in printed
 
 
+def test_info_prints_the_contact_law_constants(capsys):
+    # A(beta) with tan beta = tan 25 deg + alpha dphi (dphi = 0.019): 21.25 at the default alpha = 7.4, 15.51 at 4.
+    assert main(["info", str(ROOT / "scenarios" / "dense_water.toml")]) == 0
+    rows = capsys.readouterr().out
+    assert "dilatancy constant alpha" in rows and "21.25" in rows and "10.66" in rows
+    assert main(["info", str(ROOT / "scenarios" / "dense_water.toml"), "--set", "model.dilatancy_constant=4"]) == 0
+    assert "15.51" in capsys.readouterr().out
+
+
 def test_shape_factor_command_prints_the_normalisation(capsys):
     assert main(["shape-factor", "--cells", "8", "16"]) == 0
     printed = capsys.readouterr().out
