@@ -141,7 +141,8 @@ class Simulation:
 
         state = StepState(step=0, time=0.0, time_step=0.0, penetration=0.0, speed=speed, acceleration=acceleration,
                           contact_radius=0.0, contact_pressure=0.0, pressure=zero, log_packing_fraction=log_phi,
-                          coupling_iterations=0, cavitating_cells=0)
+                          coupling_iterations=0, cavitating_cells=0,
+                          contact_packing_fraction=scene.scenario.grains.packing_fraction)
         for tracker in observers:
             tracker.start(state)
 
@@ -193,7 +194,8 @@ class Simulation:
                               contact_pressure=solution.contact_pressure, pressure=solution.pressure,
                               log_packing_fraction=solution.log_packing, coupling_iterations=result.evaluations,
                               cavitating_cells=solution.cavitating_cells, pressure_force=solution.pressure_force,
-                              vapour_volume=solution.vapour_volume)
+                              vapour_volume=solution.vapour_volume,
+                              contact_packing_fraction=solution.contact_packing_fraction)
             for tracker in observers:
                 tracker.handle(state)
             if at_bottom:

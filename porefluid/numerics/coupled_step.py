@@ -140,6 +140,7 @@ class PressureSolution:
     pressure_force: float          # the pore pressure's force on the wetted surface, N (up positive)
     cavitating_cells: int          # cells held at the fluid's lowest pressure
     vapour_volume: np.ndarray | None = None  # vapour (or vacuum) volume in each cell's pores, m^3
+    contact_packing_fraction: float = math.nan  # phi averaged over the sphere's leading surface
 
 
 @dataclass(frozen=True)
@@ -273,6 +274,20 @@ def _surface(problem: DiscreteProblem, geometry: Geometry):
 def surface_cells(problem: DiscreteProblem, geometry: Geometry) -> np.ndarray:
     """The cells whose pressure :func:`contact_state` reads."""
     return _surface(problem, geometry)[0]
+
+
+def contact_packing_fraction(problem: DiscreteProblem, geometry: Geometry, log_packing: np.ndarray | None) -> float:
+    """phi averaged over the sphere's leading surface, as :func:`contact_state` averages the pressure.
+
+    What the grains in contact with the sphere have left of their dilatancy (phi - phi_c), which the
+    bearing law's peak friction reads from the initial packing; phi0 when the packing is frozen.
+    """
+    if log_packing is None:
+        return math.exp(problem.log_initial_packing)
+    cells, _, leading, total, _ = _surface(problem, geometry)
+    if total <= 0.0:
+        return float(np.exp(log_packing[cells[0]]))
+    return float(leading @ np.exp(log_packing[cells]) / total)
 
 
 def contact_state(problem: DiscreteProblem, geometry: Geometry, pressure: np.ndarray, on_surface: bool = False):
@@ -919,8 +934,9 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
     memory.oldest_members, memory.oldest_fields = memory.older_members, memory.older_fields
     memory.older_members, memory.older_fields, memory.older_step = memory.members, memory.fields, memory.last_step
     memory.members, memory.fields, memory.last_step = ops.members, fields, dt
-    solution = PressureSolution(pressure, source.log_packing(log_active), geometry.contact_radius, contact, force,
-                                cavitating, vapour)
+    log_packing = source.log_packing(log_active)
+    solution = PressureSolution(pressure, log_packing, geometry.contact_radius, contact, force, cavitating, vapour,
+                                contact_packing_fraction(problem, geometry, log_packing))
     return StepResult(u, pen, acc if coupled else 0.0, solution, iterations, passes)
 
 

@@ -35,6 +35,7 @@ class StepState:
     cavitating_cells: int
     pressure_force: float = 0.0
     vapour_volume: np.ndarray | None = None  # per cell, m^3 (None: nothing has cavitated)
+    contact_packing_fraction: float = float("nan")  # phi averaged over the sphere's leading surface
 
     @property
     def packing_fraction(self) -> np.ndarray | None:
@@ -57,7 +58,8 @@ class TrajectoryTracker:
     def _record(self, s: StepState) -> None:
         self.rows.append((s.time, s.penetration, s.speed, s.acceleration, s.contact_radius,
                           s.contact_pressure, s.pressure_force, s.time_step, s.coupling_iterations,
-                          s.cavitating_cells, 0.0 if s.vapour_volume is None else float(s.vapour_volume.sum())))
+                          s.cavitating_cells, 0.0 if s.vapour_volume is None else float(s.vapour_volume.sum()),
+                          s.contact_packing_fraction))
 
     start = handle = _record
 
@@ -67,7 +69,7 @@ class TrajectoryTracker:
     def arrays(self) -> dict[str, np.ndarray]:
         names = ("time", "penetration", "velocity", "acceleration", "contact_radius",
                  "contact_pressure", "pressure_force", "time_step", "coupling_iterations", "cavitating_cells",
-                 "vapour_volume")
+                 "vapour_volume", "contact_packing_fraction")
         table = np.array(self.rows, dtype=float).reshape(-1, len(names))
         return {name: table[:, k] for k, name in enumerate(names)}
 

@@ -17,8 +17,6 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.integrate import quad, solve_ivp
-from scipy.optimize import minimize_scalar
 
 from .contact import (
     bearing_capacity_factor,
@@ -55,6 +53,9 @@ def _main_text_velocity(scaled_penetration: float) -> float:
 
 
 def _compute_stop_time() -> float:
+    """t_end / t_m by quadrature (what :data:`STOP_TIME` holds; the tests recompute it)."""
+    from scipy.integrate import quad  # here, not at the top: importing scipy.integrate costs a run 0.3 s
+
     stop_penetration = (2.5 * (1.0 - STOP_VELOCITY_FRACTION)) ** 0.4
     # dt~ = d(delta~) / (d delta~/dt~): the integrand stays bounded (<= 20) on
     # the interval, so plain adaptive quadrature converges to round-off.
@@ -67,8 +68,9 @@ def _compute_stop_time() -> float:
 MAX_PENETRATION = 2.5 ** 0.4
 #: delta~ where U/V = 0.05: 1 - (2/5) delta~^(5/2) = 0.05.
 STOP_PENETRATION = (2.5 * (1.0 - STOP_VELOCITY_FRACTION)) ** 0.4
-#: t_end / t_m, the time at which U/V = 0.05 (quadrature of dt~ = d delta~ / U~).
-STOP_TIME = _compute_stop_time()
+#: t_end / t_m, the time at which U/V = 0.05: the quadrature of dt~ = d delta~ / U~ (:func:`_compute_stop_time`),
+#: written out so that importing the module needs no quadrature (a test holds the two equal to 1e-15).
+STOP_TIME = 2.8561321699949187
 #: delta~ at the deceleration maximum: u = delta~^(5/2) = 15/16.
 MAX_DECELERATION_PENETRATION = (15.0 / 16.0) ** 0.4
 #: gamma_max t_m / V = max of delta~^(3/2)(1 - (2/5) delta~^(5/2)) = (5/8)(15/16)^(3/5).
@@ -274,6 +276,8 @@ def _locate_max_deceleration(solution, times: np.ndarray,
     upper = times[min(index + 1, len(times) - 1)]
     if upper <= lower:
         return float(sampled[index])
+    from scipy.optimize import minimize_scalar
+
     result = minimize_scalar(lambda t: -deceleration_of_time(t), bounds=(lower, upper),
                              method="bounded",
                              options={"xatol": 1e-12 * max(upper, 1.0), "maxiter": 500})
@@ -331,6 +335,8 @@ def solve_main_text_model(end_time: float = 20.0, n_points: int = 2001) -> Reduc
         return _main_text_velocity(state[0]) - STOP_VELOCITY_FRACTION
 
     stop_event.direction = -1.0
+
+    from scipy.integrate import solve_ivp
 
     solution = solve_ivp(right_hand_side, (0.0, end_time), [0.0], method="DOP853",
                          rtol=_RELATIVE_TOLERANCE, atol=_ABSOLUTE_TOLERANCE,
@@ -463,6 +469,8 @@ def solve_refined_model_dimensionless(scaled_impact_parameter: float,
         _require_positive(end_time=end_time)
         horizon = end_time
         events = [stop_event]
+
+    from scipy.integrate import solve_ivp
 
     solution = solve_ivp(right_hand_side, (0.0, horizon), [0.0, 1.0], method="DOP853",
                          rtol=_RELATIVE_TOLERANCE, atol=_ABSOLUTE_TOLERANCE,

@@ -149,7 +149,7 @@ class ResultWriteError(OSError):
 _TRAJECTORY_UNITS = {
     "penetration": "m", "velocity": "m/s", "acceleration": "m/s^2", "contact_radius": "m",
     "contact_pressure": "Pa", "pressure_force": "N", "time_step": "s", "coupling_iterations": "1",
-    "cavitating_cells": "1", "vapour_volume": "m^3",
+    "cavitating_cells": "1", "vapour_volume": "m^3", "contact_packing_fraction": "1",
 }
 #: long_name of each trajectory dataset (a dataset without one is named after its key).
 _TRAJECTORY_NAMES = {
@@ -163,8 +163,12 @@ _TRAJECTORY_NAMES = {
     "coupling_iterations": "coupling iterations of the step",
     "cavitating_cells": "cells held at the cavitation bound",
     "vapour_volume": "volume of vapour (or vacuum) in the pores",
+    "contact_packing_fraction": "packing fraction of the grains at the sphere's leading surface",
 }
 _TRAJECTORY_DOCS = {
+    "contact_packing_fraction": "phi averaged over the sphere's leading surface with the contact pressure's weights "
+                                "(the initial packing when it is frozen): phi - phi_c is the dilatancy the grains "
+                                "in contact have left",
     "penetration": "depth delta of the sphere's lowest point below the free surface",
     "velocity": "U = d(delta)/dt, positive downward",
     "acceleration": "d2(delta)/dt2, positive downward (a deceleration is negative)",

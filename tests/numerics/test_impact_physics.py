@@ -75,6 +75,35 @@ def test_default_model_follows_the_paper_law_while_shallow(dense, dense_default)
     assert np.max(np.abs(a - b)) < 0.10 * paper["max_penetration"]
 
 
+@pytest.mark.slow
+def test_the_grains_in_contact_reach_the_critical_state_before_the_peak_deceleration(dense_default):
+    """Why the default model's bearing factor is calibrated high (issue 8): its dilatancy is spent early.
+
+    The sheared grains at the sphere's leading surface dilate from phi0 towards phi_eq(I_v) ~ phi_c
+    within a strain 1/(alpha phi) ~ 0.23, and their strain, 2 N sqrt(delta/D), passes it at delta ~ D/200.
+    Measured at D/96: phi averaged over the leading surface is 0.5891 at 0.05 ms (delta = 0.12 mm) and
+    0.5809 at the peak deceleration (0.75 ms), with phi0 = 0.604, phi_c = 0.585; the suction that brakes
+    the sphere comes from the fresh grains the growing zone takes in.  The bearing law's peak friction
+    still reads phi0 - phi_c (the Methods' law), not this.
+    """
+    trajectory = dense_default.trajectory
+    phi = trajectory["contact_packing_fraction"]
+    initial, critical = 0.604, 0.585
+    assert phi[0] == initial
+    peak = np.argmax(np.abs(trajectory["acceleration"][1:])) + 1
+    assert trajectory["time"][peak] > 4e-4
+    early = np.searchsorted(trajectory["time"], 1e-4)
+    # Four fifths of the dilatancy spent by 0.1 ms, all of it at the peak, and never looser than phi_eq(I_v)
+    # allows under the suction's stress (I_v < 1e-3: phi_eq > 0.97 phi_c).
+    assert phi[early] - critical < 0.2 * (initial - critical)
+    assert abs(phi[peak] - critical) < 0.3 * (initial - critical)
+    assert np.all(phi[1:] > 0.97 * critical) and np.all(phi <= initial)
+
+
+def test_the_paper_law_keeps_the_grains_in_contact_at_the_initial_packing(dense):
+    np.testing.assert_array_equal(dense.trajectory["contact_packing_fraction"], 0.604)
+
+
 def test_paper_preset_dense_case_is_the_paper_law(dense):
     # The paper measures ~150 g (Fig. 1c); its law gives 150 g here.
     assert_a_dense_stop(dense, deceleration_rtol=0.05)

@@ -44,7 +44,7 @@ def test_trajectory_holds_every_state_in_order():
     np.testing.assert_allclose(arrays["contact_pressure"], [0.0, -10.0, -20.0, -30.0])
     assert set(arrays) == {"time", "penetration", "velocity", "acceleration", "contact_radius", "contact_pressure",
                            "time_step", "coupling_iterations", "cavitating_cells", "pressure_force",
-                           "vapour_volume"}
+                           "vapour_volume", "contact_packing_fraction"}
     assert TrajectoryTracker().arrays()["time"].shape == (0,)
 
 

@@ -36,6 +36,10 @@ def test_constants_match_the_paper_values():
     np.testing.assert_allclose(reduced.MAX_DECELERATION, 0.601261, rtol=1e-5)
 
 
+def test_the_written_stop_time_is_the_modules_quadrature():
+    np.testing.assert_allclose(reduced.STOP_TIME, reduced._compute_stop_time(), rtol=1e-15)
+
+
 def test_constants_against_brute_force():
     # Fixed point of 1 - (2/5) x^(5/2), found by root finding.
     fixed_point = brentq(lambda x: 1.0 - 0.4 * x ** 2.5, 0.5, 2.0, xtol=1e-15)
