@@ -166,9 +166,6 @@ _TRAJECTORY_NAMES = {
     "contact_packing_fraction": "packing fraction of the grains at the sphere's leading surface",
 }
 _TRAJECTORY_DOCS = {
-    "contact_packing_fraction": "phi averaged over the sphere's leading surface with the contact pressure's weights "
-                                "(the initial packing when it is frozen): phi - phi_c is the dilatancy the grains "
-                                "in contact have left",
     "penetration": "depth delta of the sphere's lowest point below the free surface",
     "velocity": "U = d(delta)/dt, positive downward",
     "acceleration": "d2(delta)/dt2, positive downward (a deceleration is negative)",
@@ -177,6 +174,9 @@ _TRAJECTORY_DOCS = {
     "pressure_force": "the pore pressure's own force on the sphere's wetted surface, upward positive",
     "vapour_volume": "the pore volume the fluid leaves empty where its absolute pressure is held at the vapour "
                      "pressure (a gas: zero), summed over the grid; conserved with the fluid",
+    "contact_packing_fraction": "phi averaged over the sphere's leading surface with the contact pressure's weights "
+                                "(the initial packing when it is frozen): phi - phi_c is the dilatancy the grains "
+                                "in contact have left",
 }
 
 

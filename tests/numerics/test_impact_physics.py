@@ -88,7 +88,8 @@ def test_the_grains_in_contact_reach_the_critical_state_before_the_peak_decelera
     """
     trajectory = dense_default.trajectory
     phi = trajectory["contact_packing_fraction"]
-    initial, critical = 0.604, 0.585
+    grains = dense_default.scenario.grains
+    initial, critical = grains.packing_fraction, grains.critical_packing_fraction
     assert phi[0] == initial
     peak = np.argmax(np.abs(trajectory["acceleration"][1:])) + 1
     assert trajectory["time"][peak] > 4e-4
@@ -101,7 +102,7 @@ def test_the_grains_in_contact_reach_the_critical_state_before_the_peak_decelera
 
 
 def test_the_paper_law_keeps_the_grains_in_contact_at_the_initial_packing(dense):
-    np.testing.assert_array_equal(dense.trajectory["contact_packing_fraction"], 0.604)
+    np.testing.assert_array_equal(dense.trajectory["contact_packing_fraction"], dense.scenario.grains.packing_fraction)
 
 
 def test_paper_preset_dense_case_is_the_paper_law(dense):
