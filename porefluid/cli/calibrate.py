@@ -20,7 +20,7 @@ def add_command(subparsers, name: str) -> None:
                    help="no fit: the shipped constants on dry impacts the fit did not use, against the Uehara law")
     p.add_argument("--alpha", type=float, nargs="+", default=None, metavar="ALPHA",
                    help="no fit: the default model on the Fig. 3 conditions at each of these dilatancy constants, "
-                        "with its residuals (e.g. the literature's 4 against the shipped 7.4)")
+                        "with its residuals (e.g. the literature's 4 against the shipped 4.76)")
     p.set_defaults(handler=_cmd_calibrate)
 
 

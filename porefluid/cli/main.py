@@ -136,15 +136,6 @@ def _cmd_plot(args) -> int:
     return 0
 
 
-def _tabulated_shape_factor(shape: str, extent: float) -> float | None:
-    from ..numerics.shape_factor import EXTENDED_SHAPE_FACTORS, REFERENCE_SHAPE_FACTORS
-
-    if extent == 1.0:
-        return REFERENCE_SHAPE_FACTORS[shape]
-    return next((value for (known, radius), value in EXTENDED_SHAPE_FACTORS.items()
-                 if known == shape and abs(radius - extent) < 1e-3), None)
-
-
 def _cmd_export(args) -> int:
     from ..results.files import verify_result
     from ..results.xdmf import write_xdmf
@@ -166,7 +157,7 @@ def _cmd_export(args) -> int:
 
 
 def _cmd_shape_factor(args) -> int:
-    from ..numerics.shape_factor import richardson_extrapolation, shape_factor
+    from ..numerics.shape_factor import richardson_extrapolation, shape_factor, tabulated_shape_factor
     from ..physics.kernels import SHAPES
 
     low, high = SHAPE_FACTOR_CELLS
@@ -176,10 +167,18 @@ def _cmd_shape_factor(args) -> int:
 
     if not 0.5 <= args.extent <= 10.0:
         raise UsageError(f"--extent {args.extent}: the kernel's radius in contact radii must be in [0.5, 10]")
+    lateral_extent = args.lateral_extent if args.lateral_extent is not None else args.extent
+    if not 0.5 <= lateral_extent <= 20.0:
+        raise UsageError(f"--lateral-extent {lateral_extent}: the half spheroid's top radius in contact radii "
+                         "must be in [0.5, 20]")
     for shape in SHAPES:
-        values = [shape_factor(shape, n, extent=args.extent).value for n in args.cells]
-        reference = _tabulated_shape_factor(shape, args.extent)
-        print(f"{shape} (extent {args.extent:g} a): reference (continuum) N = "
+        aspect = lateral_extent / args.extent if shape == "half_spheroid" else 1.0
+        if shape == "half_spheroid" and args.lateral_extent is None:
+            continue  # without --lateral-extent it is the hemisphere
+        values = [shape_factor(shape, n, extent=args.extent, aspect=aspect).value for n in args.cells]
+        reference = tabulated_shape_factor(shape, args.extent, aspect, tolerance=1e-3)
+        size = f"extent {args.extent:g} a" + (f", {lateral_extent:g} a wide" if shape == "half_spheroid" else "")
+        print(f"{shape} ({size}): reference (continuum) N = "
               + (f"{reference:.4f}" if reference is not None else "not tabulated"))
         for n, v in zip(args.cells, values):
             print(f"  {n:4d} cells per contact radius: N = {v:.6f}")
@@ -277,6 +276,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"cells per contact radius, {SHAPE_FACTOR_CELLS[0]} to {SHAPE_FACTOR_CELLS[1]}")
     p.add_argument("--extent", type=float, default=1.0,
                    help="the kernel's radius in contact radii (the paper's 1; the default preset's 2.0802)")
+    p.add_argument("--lateral-extent", type=float, default=None,
+                   help="also the half spheroid this wide at its top, in contact radii (the default preset's 6.0439)")
     p.set_defaults(handler=_cmd_shape_factor)
 
     for name, target in EXTERNAL_COMMANDS.items():

@@ -53,7 +53,9 @@ class DiscreteProblem:
             self.cut = None
         self.shape = model.source_shape
         self.extent = model.shear_zone_extent
-        self.shape_factor = reference_shape_factor(self.shape, self.extent)
+        #: The zone's lateral over vertical semi-axis (1: round).
+        self.aspect = model.shear_zone_aspect
+        self.shape_factor = reference_shape_factor(self.shape, self.extent, self.aspect)
         self.contact_law = ContactLaw(
             bearing_factor=medium.bearing_factor,
             lithostatic_gradient=medium.lithostatic_gradient if model.lithostatic_stress else 0.0,
@@ -109,7 +111,8 @@ class DiscreteProblem:
         r_faces, z_faces = self.grid.r_faces, self.grid.z_faces
         # The Gaussian has no edge: its block reaches 5 of its radii (exp(-25) = 1e-11 is left out).
         kernel_reach = zone_radius * (5.0 if self.shape == "gaussian" else 1.0)
-        reach = max(radius, kernel_reach) if self.moving_sphere else kernel_reach
+        lateral_reach = kernel_reach * self.aspect
+        reach = max(radius, lateral_reach) if self.moving_sphere else lateral_reach
         i1 = min(int(np.searchsorted(r_faces, reach, side="right")) + 1, self.grid.n_r)
         bottom = -max(penetration, depth + kernel_reach)
         j0 = max(int(np.searchsorted(z_faces, bottom, side="left")) - 2, 0)
@@ -120,10 +123,11 @@ class DiscreteProblem:
         zone = np.zeros((self.grid.n_z, self.grid.n_r))
         if a > 0.0:
             block_grid = _FaceGrid(block_r, block_z)
-            part = kernel(self.shape, block_grid, zone_radius, depth).reshape(len(block_z) - 1, i1)
+            part = kernel(self.shape, block_grid, zone_radius, depth, self.aspect).reshape(len(block_z) - 1, i1)
             if self.moving_sphere:
-                # The sphere below the contact plane is not sheared bed.
-                if self.shape == "hemisphere":
+                # The sphere below the contact plane is not sheared bed.  It lies inside a compact zone at
+                # least a wide and deep, so its exact fraction is subtracted.
+                if self.shape != "gaussian":
                     inside = ball_volume_fractions(block_r, block_z, radius - penetration, radius, below=-depth)
                     part = np.clip(part - inside, 0.0, None)
                 else:

@@ -36,6 +36,25 @@ def terzaghi_failure_depth(friction_angle_degrees: float) -> float:
     return math.exp(0.5 * math.pi * math.tan(math.radians(friction_angle_degrees)))
 
 
+def terzaghi_failure_reach(friction_angle_degrees: float) -> float:
+    """Radius at the surface of the same failure zone, in half-widths: 1 + 2 r1 cos(pi/4 - beta/2).
+
+    The fan about the footing's edge turns through 3 pi/4 - beta/2, from the
+    active wedge's side (r0 = 1 / cos beta, at beta below the horizontal) to
+    the passive Rankine wedge's (pi/4 - beta/2 below it, outwards), the angle
+    in Terzaghi's N_q = exp(2 (3 pi/4 - beta/2) tan beta) / (2 cos^2(pi/4 + beta/2));
+    there the spiral has r1 = r0 exp((3 pi/4 - beta/2) tan beta), and the
+    passive wedge's base on the surface is 2 r1 cos(pi/4 - beta/2) long:
+    6.04 a from the axis for beta = 25 degrees (1 + sqrt 2 for beta = 0).
+    With the depth it sets the half spheroid the sphere shears
+    (``source_shape = "half_spheroid"``).
+    """
+    beta = math.radians(friction_angle_degrees)
+    fan_angle = 0.75 * math.pi - 0.5 * beta
+    spiral_end = math.exp(fan_angle * math.tan(beta)) / math.cos(beta)
+    return 1.0 + 2.0 * spiral_end * math.cos(0.25 * math.pi - 0.5 * beta)
+
+
 #: The values each preset gives to the model keys a scenario leaves out.
 PRESET_VALUES = {
     "paper": {
@@ -45,14 +64,16 @@ PRESET_VALUES = {
         "liquid_drag_coefficient": None,
         "pore_pressure_force": False, "buoyancy": False, "geometry": "flat_punch",
         "source_follows_sphere": False, "shear_zone_extent": 1.0,
+        "source_shape": "hemisphere", "shear_zone_lateral_extent": 1.0,
     },
     "default": {
         # alpha and C_d: porefluid calibrate (Fig. 3 collapse and the Uehara law); beta0 as above.
-        "dilatancy_constant": 7.4, "bearing_factor": None, "friction_angle": GLASS_BEAD_FRICTION_ANGLE,
+        "dilatancy_constant": 4.76, "bearing_factor": None, "friction_angle": GLASS_BEAD_FRICTION_ANGLE,
         "packing_evolution": True, "dilatancy_law": "viscous_number",
-        "gravity": True, "lithostatic_stress": True, "drag": True, "drag_coefficient": 3.86,
+        "gravity": True, "lithostatic_stress": True, "drag": True, "drag_coefficient": 3.85,
         "liquid_drag_coefficient": 0.5,
         "pore_pressure_force": True, "buoyancy": True, "geometry": "moving_sphere",
         "source_follows_sphere": True, "shear_zone_extent": terzaghi_failure_depth(GLASS_BEAD_FRICTION_ANGLE),
+        "source_shape": "half_spheroid", "shear_zone_lateral_extent": terzaghi_failure_reach(GLASS_BEAD_FRICTION_ANGLE),
     },
 }

@@ -49,12 +49,18 @@ class ResolvedModel:
     geometry: str
     shear_zone_extent: float
     source_shape: str
+    shear_zone_lateral_extent: float
     source_follows_sphere: bool
     cavitation: str
 
     @property
     def moving_sphere(self) -> bool:
         return self.geometry == "moving_sphere"
+
+    @property
+    def shear_zone_aspect(self) -> float:
+        """The zone's lateral over vertical semi-axis: 1 but for the half spheroid."""
+        return self.shear_zone_lateral_extent / self.shear_zone_extent if self.source_shape == "half_spheroid" else 1.0
 
     def as_dict(self) -> dict:
         return dataclasses.asdict(self)

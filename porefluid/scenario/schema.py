@@ -204,11 +204,17 @@ SCHEMA: dict[str, dict[str, Key]] = {
                         doc="the impermeable sphere moving through the bed (cells and faces it covers cut out "
                             "exactly), or the paper's contact disc on the undeformed surface"),
         "shear_zone_extent": Key(float, OPTIONAL, "", 0.5, 10.0,
-                                 doc="radius of the sheared zone in contact radii (default preset: exp((pi/2) "
-                                     "tan 25 deg) = 2.08, the depth of Terzaghi's failure zone; paper: 1)"),
-        "source_shape": Key(str, "hemisphere", choices=("hemisphere", "gaussian"),
-                            doc="shear-rate kernel under the contact: compact half ball, or a Gaussian "
-                                "(see porefluid.physics.kernels)"),
+                                 doc="radius of the sheared zone in contact radii, the half spheroid's depth "
+                                     "(default preset: exp((pi/2) tan 25 deg) = 2.08, the depth of Terzaghi's "
+                                     "failure zone; paper: 1)"),
+        "shear_zone_lateral_extent": Key(float, OPTIONAL, "", 0.5, 20.0,
+                                         doc="radius of the half-spheroid zone at its top, in contact radii "
+                                             "(source_shape = 'half_spheroid' only; default preset: 6.04, "
+                                             "the surface reach of Terzaghi's failure zone at 25 deg)"),
+        "source_shape": Key(str, OPTIONAL, choices=("hemisphere", "half_spheroid", "gaussian"),
+                            doc="shear-rate kernel under the contact: compact half ball; half spheroid as deep as "
+                                "shear_zone_extent and as wide as shear_zone_lateral_extent (default preset); "
+                                "or a Gaussian (see porefluid.physics.kernels; paper: hemisphere)"),
         "source_follows_sphere": Key(bool, OPTIONAL,
                                      doc="once delta > D/2 the kernel's centre follows the sphere's equator down "
                                          "(paper: false, the kernel stays at the surface)"),

@@ -14,9 +14,10 @@ in any other way:
   trajectories collapse.
 
 beta0 itself is not fitted: it is the beads' friction angle (25 degrees,
-:data:`porefluid.physics.presets.GLASS_BEAD_FRICTION_ANGLE`), and so is the
-sheared zone's extent (Terzaghi's failure depth at beta0).  Each fit runs the
-full solver; the residuals are log ratios of simulated to reference values.
+:data:`porefluid.physics.presets.GLASS_BEAD_FRICTION_ANGLE`), and neither is
+the sheared zone (the depth and the surface reach of Terzaghi's failure zone
+at beta0).  Each fit runs the full solver; the residuals are log ratios of
+simulated to reference values.
 """
 
 from __future__ import annotations

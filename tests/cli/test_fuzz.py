@@ -158,7 +158,7 @@ VALID_OVERRIDES = {
     "model.dilatancy_constant": lambda rng: rng.uniform(0.5, 5.0),
     "output.snapshots": lambda rng: rng.randint(0, 4), "output.probes": lambda rng: "[]",
     "impactor.motion": lambda rng: rng.choice(["coupled", "constant_speed"]),
-    "model.source_shape": lambda rng: rng.choice(["hemisphere", "gaussian"]),
+    "model.source_shape": lambda rng: rng.choice(["hemisphere", "half_spheroid", "gaussian"]),
     "model.packing_evolution": lambda rng: rng.choice(["true", "false"]),
     "model.drag": lambda rng: rng.choice(["true", "false"]),
     "numerics.time_order": lambda rng: rng.choice([1, 2]),

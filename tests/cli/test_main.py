@@ -66,10 +66,10 @@ def test_info_prints_the_dimensionless_numbers(capsys):
 
 
 def test_info_prints_the_contact_law_constants(capsys):
-    # A(beta) with tan beta = tan 25 deg + alpha dphi (dphi = 0.019): 21.25 at the default alpha = 7.4, 15.51 at 4.
+    # A(beta) with tan beta = tan 25 deg + alpha dphi (dphi = 0.019): 16.64 at the default alpha = 4.76, 15.51 at 4.
     assert main(["info", str(ROOT / "scenarios" / "dense_water.toml")]) == 0
     rows = capsys.readouterr().out
-    assert "dilatancy constant alpha" in rows and "21.25" in rows and "10.66" in rows
+    assert "dilatancy constant alpha" in rows and "16.64" in rows and "10.66" in rows
     assert main(["info", str(ROOT / "scenarios" / "dense_water.toml"), "--set", "model.dilatancy_constant=4"]) == 0
     assert "15.51" in capsys.readouterr().out
 
@@ -84,6 +84,15 @@ def test_shape_factor_command_prints_the_normalisation(capsys):
     assert "hemisphere (extent 2.0802 a): reference (continuum) N = 2.3460" in printed
     assert "gaussian (extent 2.0802 a): reference (continuum) N = not tabulated" in printed
     assert main(["shape-factor", "--extent", "0.1"]) == 2
+    # The default preset's half spheroid: its tabulated N, and at 8 cells a value below it (first order, from below).
+    assert main(["shape-factor", "--cells", "8", "--extent", "2.0802", "--lateral-extent", "6.0439"]) == 0
+    printed = capsys.readouterr().out
+    assert "half_spheroid (extent 2.0802 a, 6.0439 a wide): reference (continuum) N = 1.5276" in printed
+    coarse = float(printed.split("half_spheroid")[1].split("N = ")[2].split()[0])
+    assert 1.2 < coarse < 1.5276
+    assert main(["shape-factor", "--extent", "2.0802", "--lateral-extent", "30"]) == 2
+    assert "--lateral-extent 30.0: the half spheroid's top radius in contact radii must be in [0.5, 20]" in \
+        capsys.readouterr().err
 
 
 def test_plot_writes_a_png(tmp_path, capsys):

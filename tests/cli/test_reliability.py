@@ -255,8 +255,12 @@ def test_info_reports_where_darcy_holds(capsys):
     assert rows["particle Reynolds Re_p = rho_f q d / eta"] == "18.98"
     assert rows["Forchheimer (1.75/150) Re_p / phi0"] == "0.3665"
     assert "warning" not in printed
-    # The default model (alpha = 7.4): the estimate q = 0.33 m/s puts the Forchheimer number just above 1.
+    # The default model (alpha = 4.76): the estimate q = 0.21 m/s keeps the Forchheimer number below 1;
+    # alpha = 7.4 (before the failure-zone kernel) put it just above.
     assert main(["info", str(DENSE)]) == 0
+    printed = capsys.readouterr().out
+    assert "36.13" in printed and "0.6979" in printed and "Darcy's law fails" not in printed
+    assert main(["info", str(DENSE), "--set", "model.dilatancy_constant=7.4"]) == 0
     printed = capsys.readouterr().out
     assert "56.17" in printed and "1.085  (> 1: Darcy's law fails)" in printed
     assert main(["info", str(DENSE), "--set", "impactor.speed=50"]) == 0

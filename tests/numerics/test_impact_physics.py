@@ -77,26 +77,38 @@ def test_default_model_follows_the_paper_law_while_shallow(dense, dense_default)
 
 @pytest.mark.slow
 def test_the_grains_in_contact_reach_the_critical_state_before_the_peak_deceleration(dense_default):
-    """Why the default model's bearing factor is calibrated high (issue 8): its dilatancy is spent early.
+    """The grains at the sphere's leading surface spend their dilatancy along the zone's strain (issue 8).
 
-    The sheared grains at the sphere's leading surface dilate from phi0 towards phi_eq(I_v) ~ phi_c
-    within a strain 1/(alpha phi) ~ 0.23, and their strain, 2 N sqrt(delta/D), passes it at delta ~ D/200.
-    Measured at D/96: phi averaged over the leading surface is 0.5891 at 0.05 ms (delta = 0.12 mm) and
-    0.5809 at the peak deceleration (0.75 ms), with phi0 = 0.604, phi_c = 0.585; the suction that brakes
-    the sphere comes from the fresh grains the growing zone takes in.  The bearing law's peak friction
-    still reads phi0 - phi_c (the Methods' law), not this.
+    They dilate from phi0 towards phi_eq(I_v) ~ phi_c as the Reynolds law along their strain gives,
+    phi - phi_c ~ dphi exp(-alpha phi0 gamma), with gamma = 2 N sqrt(delta/D) (gammadot = N U / a,
+    a ~ sqrt(D delta)).  Measured at D/96 with the half spheroid (N = 1.5276, alpha = 4.76): phi
+    averaged over the leading surface 0.5945 at 0.05 ms (delta = 0.12 mm), 0.5916 at 0.1 ms, 0.5842
+    at the peak deceleration (0.81 ms), phi0 = 0.604, phi_c = 0.585; what is left of the excess at
+    0.1 ms is 0.82 of the estimate (the surface average holds grains the zone took in later, and
+    phi_eq < phi_c).  The half ball of radius 2.08 a (N = 2.3460) strains them 1.5 times faster:
+    0.5897 at 0.1 ms at the same alpha, 0.5860 at alpha = 7.4.  A frozen packing, a flipped source or
+    a strain rate off by its N would leave the band.
     """
+    from porefluid.numerics.shape_factor import reference_shape_factor
+    from porefluid.scenario import resolve
+
     trajectory = dense_default.trajectory
     phi = trajectory["contact_packing_fraction"]
     grains = dense_default.scenario.grains
     initial, critical = grains.packing_fraction, grains.critical_packing_fraction
+    model = resolve(dense_default.scenario).model
+    shape_factor = reference_shape_factor(model.source_shape, model.shear_zone_extent, model.shear_zone_aspect)
     assert phi[0] == initial
     peak = np.argmax(np.abs(trajectory["acceleration"][1:])) + 1
     assert trajectory["time"][peak] > 4e-4
-    early = np.searchsorted(trajectory["time"], 1e-4)
-    # Four fifths of the dilatancy spent by 0.1 ms, all of it at the peak, and never looser than phi_eq(I_v)
-    # allows under the suction's stress (I_v < 1e-3: phi_eq > 0.97 phi_c).
-    assert phi[early] - critical < 0.2 * (initial - critical)
+    diameter = dense_default.scenario.impactor.diameter
+    for time in (5e-5, 1e-4):
+        k = np.searchsorted(trajectory["time"], time)
+        strain = 2.0 * shape_factor * np.sqrt(trajectory["penetration"][k] / diameter)
+        estimate = (initial - critical) * np.exp(-model.dilatancy_constant * initial * strain)
+        assert 0.6 < (phi[k] - critical) / estimate < 1.1, (time, phi[k], critical + estimate)
+    # All of it at the peak, and never looser than phi_eq(I_v) allows under the suction's stress
+    # (I_v < 1e-3: phi_eq > 0.97 phi_c).
     assert abs(phi[peak] - critical) < 0.3 * (initial - critical)
     assert np.all(phi[1:] > 0.97 * critical) and np.all(phi <= initial)
 
@@ -159,12 +171,15 @@ def test_loose_case_sinks_through_the_bed_with_its_pressure_bounded_by_what_the_
     """The paper's loose case (phi0 = 0.56) with the default model, for the 300 ms of its movie.
 
     Issue 8's acceptance: the bed depth, or at least 3 D without stopping.  Measured at D/24:
-    the sphere reaches the bottom of the 95 mm bed (3.77 D) at 66 ms, at most 4.9 g (150 g
-    dense).  The pore pressure at the probes rises above the grains' weight phi0 Delta_rho g z
-    (the grains of the sheared zone carry the sphere's load too) and stays below the weight plus
-    the sphere's bearing stress q = (m - rho_f V) g / (pi a^2) = 250 Pa: 585 Pa at 5 cm (weight
-    412 Pa), 654 Pa at 6 cm (494 Pa).  The paper measures ~1 kPa at 5 cm (Fig. 2b): the
-    prediction is 0.6 of it.
+    the sphere reaches the bottom of the 95 mm bed (3.77 D) at 66 ms, at most 5.1 g (150 g
+    dense).  The paper's "sudden positive peak after impact" of ~1 kPa at 5 cm, above the grains'
+    weight phi0 Delta_rho g z = 412 Pa: here 746 Pa at 5 cm, at 0.3 ms (0.75 of it), and 691 Pa at
+    6 cm (weight 494 Pa).  What the grains of the sheared zone carry is their weight and the
+    sphere's load q = (m - rho_f V) g / (pi a^2), 250 Pa once a = D/2 and more before: early, the
+    probes at 5 and 6 cm stay below w z + q(a(t)) (at most 0.68 and 0.58 of it); while the sphere
+    sinks with its equator under the surface, every probe stays below w z + 250 Pa (612 / 662 Pa
+    at 5 cm, 691 / 745 Pa at 6 cm).  The 2 cm probe's early peak (2.7 kPa) is 1.28 times w z + q(a)
+    at its time: the pressure diffuses there in ~3 ms (D_h = 0.15 m^2/s) while q falls as 1/delta.
     """
     s, d = loose.summary, loose.diagnostics
     scene = loose.scenario
@@ -179,13 +194,23 @@ def test_loose_case_sinks_through_the_bed_with_its_pressure_bounded_by_what_the_
     weight = medium.lithostatic_gradient
     np.testing.assert_allclose(weight * 0.05, 412.0, rtol=0.01)
     volume = np.pi / 6 * D ** 3
-    bearing = (scene.impactor.density - medium.fluid_density) * volume * STANDARD_GRAVITY / (np.pi * (D / 2) ** 2)
+    immersed_weight = (scene.impactor.density - medium.fluid_density) * volume * STANDARD_GRAVITY
+    bearing = immersed_weight / (np.pi * (D / 2) ** 2)
     np.testing.assert_allclose(bearing, 250.4, rtol=0.01)  # 2/3 (2520 - 1000) g D, by hand
-    for depth in (0.05, 0.06):
+    trajectory = loose.trajectory  # the probes are sampled at the trajectory's times
+    penetration, radius = trajectory["penetration"], trajectory["contact_radius"]
+    sinking = penetration > D / 2
+    early = ~sinking & (radius > 0.0)
+    load = immersed_weight / (np.pi * np.where(early, radius, 1.0) ** 2)
+    for depth in (0.02, 0.05, 0.06):
         probe = [i for i, (r, z) in enumerate(loose.probe_positions) if r == 0.0 and z == -depth][0]
-        peak = loose.probe_pressure[:, probe].max()
-        # Liquefied at the probe (above 90 % of the grains' weight), and bounded by what the grains carry.
-        assert 0.9 * weight * depth < peak < weight * depth + bearing, (depth, peak)
+        pressure = loose.probe_pressure[:, probe]
+        assert pressure[sinking].max() < weight * depth + bearing, depth
+        if depth > 0.02:
+            # Fluidised at the probe, as the paper measures (above 90 % of the grains' weight), and below
+            # what the grains of the young zone carry.
+            assert 0.9 * weight * depth < pressure.max(), depth
+            assert np.all(pressure[early] < weight * depth + load[early]), depth
 
 
 QUICK = ["numerics.cell_size=0.0006", "numerics.growth_factor=1.2", "output.snapshots=0", "output.probes=[]",
@@ -220,14 +245,15 @@ def dense_default_ladder(dense_default):
 
 @pytest.mark.slow
 def test_default_model_converges_with_the_grid(dense_default_ladder):
-    """The moving sphere's cut operator converges: errors fall by 2.9-4 per halving of the cells.
+    """The moving sphere's cut operator converges: errors fall by 2.1-4.1 per halving of the cells.
 
-    Measured (D/24, D/48, D/96): max_penetration 2.8360, 2.9005, 2.9166 mm (ratio of
-    successive differences 4.0: second order), stop time 2.8429, 2.8696, 2.8789 ms
-    (2.9), peak contact pressure -24.58, -18.75, -17.01 kPa (3.4; the grid-scale ripple
-    of an extremum).  Richardson at the observed order puts D/96 within 0.2 % of the
-    limit on the penetration and the stop time, 4 % on the peak contact pressure.  A
-    zeroth-order error (a cover or a face fraction off by a cell) gives ratios near 1.
+    Measured with the failure-zone kernel (D/24, D/48, D/96): max_penetration 2.8893, 2.9399,
+    2.9521 mm (ratio of successive differences 4.1: second order), stop time 2.8075, 2.8230,
+    2.8301 ms (2.2), peak contact pressure -21.36, -19.49, -18.70 kPa (2.4; the grid-scale
+    ripple of an extremum).  Richardson at the observed order puts D/96 within 0.13 % of the
+    limit on the penetration, 0.22 % on the stop time, 3.2 % on the peak contact pressure.
+    (With the half ball: 2.8360, 2.9005, 2.9166 mm, ratios 4.0, 2.9, 3.4.)  A zeroth-order
+    error (a cover or a face fraction off by a cell) gives ratios near 1.
     """
     runs = dense_default_ladder
     for key, tolerance in (("max_penetration", 0.01), ("stop_time", 0.01), ("peak_contact_pressure", 0.08)):

@@ -63,13 +63,19 @@ def test_transient_solver_at_tiny_compressibility_is_quasi_static():
     np.testing.assert_allclose(transient, quasi, rtol=1e-5)
 
 
-def test_contact_pressure_is_the_paper_scale_at_small_penetration():
+@pytest.mark.parametrize("shape, shallow_tolerance, tolerance", [("half_spheroid", 0.08, 0.12),
+                                                                 ("hemisphere", 0.05, 0.05)])
+def test_contact_pressure_is_the_paper_scale_at_small_penetration(shape, shallow_tolerance, tolerance):
     """Packing frozen, quasi-static, constant speed, delta <= 0.1 D: P_c / (-(eta/kappa) alpha dphi U a) ~ 1.
 
-    N = 2.3460 for the zone of radius 2.08 a is normalised on the flat punch; the moving
-    sphere's curved, impermeable cap departs from it at O(delta/D).  Measured at D/64: 0.98-1.04
-    up to delta = 0.1 D.  (With the packing evolving the ratio falls from 0.46 to 0.21 over the
-    same run: the sheared grains dilate to phi_c, which is the default model's physics, not a
+    N (1.5276 for the default's half spheroid 2.08 a deep and 6.04 a wide, 2.3460 for the half
+    ball of radius 2.08 a) is normalised on the flat punch; the moving sphere's curved,
+    impermeable cap departs from it at O(delta/D).  Measured at D/64: the half ball 0.98-1.04 up
+    to delta = 0.1 D; the half spheroid 1.01-1.08 up to 0.05 D and 1.09 at 0.1 D.  At D/128 the
+    half spheroid gives 1.00 at 0.01 D, 1.05 at 0.05 D and 1.10 at 0.1 D: the departure grows
+    with the penetration, not with the cell size (a zone six contact radii wide holds more of its
+    source near the cap's rim).  (With the packing evolving the ratio falls over the same run:
+    the sheared grains dilate to phi_c, which is the default model's physics, not a
     normalisation.)  The ambient pressure is 10 bar: at 1 atm this run cavitates in 315 cells by
     delta = 0.1 D, and the bound, held inside the implicit step, lowers the ratio to 0.84 (the clip
     of the converged field gave 0.93): that is the cavitation's physics, not the normalisation's.
@@ -77,7 +83,7 @@ def test_contact_pressure_is_the_paper_scale_at_small_penetration():
     D, V = 0.0252, 2.35
     solver, result, _ = run_scene("dense_water", [
         "impactor.motion=constant_speed", f"numerics.cell_size={D / 64!r}", "numerics.pressure_model=quasi_static",
-        "model.packing_evolution=false", "fluid.ambient_pressure=1e6",
+        "model.packing_evolution=false", "fluid.ambient_pressure=1e6", f'model.source_shape="{shape}"',
         "output.snapshots=0", "output.probes=[]", f"output.end_time={0.1 * D / V!r}"])
     assert result.diagnostics["max_cavitating_cells"] == 0
     m, tr = solver.scene.medium, result.trajectory
@@ -87,6 +93,5 @@ def test_contact_pressure_is_the_paper_scale_at_small_penetration():
     assert resolved.sum() > 10
     ratio = tr["contact_pressure"][resolved] / paper[resolved]
     shallow = tr["penetration"][resolved] <= 0.05 * D
-    # Measured at D/64: 0.98-1.04 up to delta = 0.1 D.
-    assert shallow.sum() > 5 and np.all(np.abs(ratio[shallow] - 1.0) < 0.05), ratio[shallow]
-    assert np.all(np.abs(ratio - 1.0) < 0.05), (ratio.min(), ratio.max())
+    assert shallow.sum() > 5 and np.all(np.abs(ratio[shallow] - 1.0) < shallow_tolerance), ratio[shallow]
+    assert np.all(np.abs(ratio - 1.0) < tolerance), (ratio.min(), ratio.max())

@@ -9,7 +9,7 @@ from porefluid.numerics.problem import DiscreteProblem
 from porefluid.numerics.shape_factor import REFERENCE_SHAPE_FACTORS, reference_shape_factor
 from porefluid.physics.constants import STANDARD_GRAVITY
 from porefluid.physics.contact import bearing_capacity_factor, submerged_volume
-from porefluid.physics.presets import PRESET_VALUES, terzaghi_failure_depth
+from porefluid.physics.presets import PRESET_VALUES, terzaghi_failure_depth, terzaghi_failure_reach
 from porefluid.scenario import load_scenario, resolve
 from tests.paths import SCENARIOS
 
@@ -17,6 +17,7 @@ COARSE = ["numerics.cell_size=0.002", "numerics.growth_factor=1.2"]
 D = 0.0252
 R = D / 2
 EXTENT = terzaghi_failure_depth(25.0)
+LATERAL_EXTENT = terzaghi_failure_reach(25.0)
 
 
 def problem_of(*overrides, name="dense_water"):
@@ -42,7 +43,8 @@ def test_the_grid_and_operator_follow_the_scene(dense, paper):
     np.testing.assert_allclose(paper.operator.storage, 4.5e-10 * (1 - 0.604), rtol=1e-14)
     assert paper.cut is None and dense.disc is None
     assert paper.shape_factor == REFERENCE_SHAPE_FACTORS["hemisphere"]
-    assert dense.shape_factor == reference_shape_factor("hemisphere", EXTENT)
+    assert dense.shape_factor == reference_shape_factor("half_spheroid", EXTENT, LATERAL_EXTENT / EXTENT)
+    assert dense.aspect == pytest.approx(LATERAL_EXTENT / EXTENT) and paper.aspect == 1.0
 
 
 def test_a_sinking_sphere_stays_resolved_to_the_bottom():
@@ -84,21 +86,21 @@ def _zone_volume(problem, penetration):
     return problem.grid.cell_volumes @ problem.geometry(penetration).zone
 
 
-def test_the_sheared_zone_is_the_half_ball_less_the_sphere(dense):
-    """delta < D/2: the half ball of radius e a under the surface, less the sphere's cap (volumes r dr dz)."""
+def test_the_sheared_zone_is_the_half_spheroid_less_the_sphere(dense):
+    """delta < D/2: the half spheroid e a deep and L a wide under the surface, less the sphere's cap (r dr dz)."""
     delta = 0.003
     a = math.sqrt(D * delta - delta ** 2)
-    expected = (EXTENT * a) ** 3 / 3.0 - submerged_volume(delta, D) / (2 * math.pi)
+    expected = (LATERAL_EXTENT * a) ** 2 * EXTENT * a / 3.0 - submerged_volume(delta, D) / (2 * math.pi)
     np.testing.assert_allclose(_zone_volume(dense, delta), expected, rtol=1e-9)
 
 
 def test_the_zone_follows_the_sphere_once_its_equator_is_under(dense, paper):
-    """delta > D/2: the half ball of radius e D/2 below the equator plane, less the sphere's lower half."""
+    """delta > D/2: the half spheroid of a = D/2 below the equator plane, less the sphere's lower half."""
     delta = R + 0.006
     geometry = dense.geometry(delta)
     above_equator = np.repeat(dense.grid.z_faces[:-1] >= -0.006 - 1e-12, dense.grid.n_r)
     assert not geometry.zone[above_equator].any()
-    expected = (EXTENT * R) ** 3 / 3.0 - R ** 3 / 3.0
+    expected = (LATERAL_EXTENT * R) ** 2 * EXTENT * R / 3.0 - R ** 3 / 3.0
     np.testing.assert_allclose(_zone_volume(dense, delta), expected, rtol=1e-9)
     # The paper's zone stays at the surface, radius a = D/2.
     np.testing.assert_allclose(_zone_volume(paper, delta), R ** 3 / 3.0, rtol=1e-9)

@@ -101,7 +101,28 @@ def test_extended_kernel_factor_is_the_limit_of_the_computed_ones():
 
     extent = terzaghi_failure_depth(GLASS_BEAD_FRICTION_ANGLE)
     stored = reference_shape_factor("hemisphere", extent)
-    assert stored == EXTENDED_SHAPE_FACTORS[("hemisphere", extent)]
+    assert stored == EXTENDED_SHAPE_FACTORS[("hemisphere", extent, 1.0)]
     coarse, fine = (shape_factor("hemisphere", n, extent=extent).value for n in (32, 64))
     assert coarse < fine < stored
     assert abs(2.0 * fine - coarse - stored) / stored < 6e-3
+
+
+@pytest.mark.slow
+def test_the_default_half_spheroid_factor_is_the_limit_of_the_computed_ones():
+    """The default preset's zone (2.0802 a deep, 6.0439 a wide): 24 and 48 cells per radius approach the stored N.
+
+    Measured 16, 32, 64, 128: 1.4424, 1.4796, 1.5038, 1.5159 (porefluid.numerics.shape_factor); from below at first
+    order, as the half ball's.  The zone's volume grows as its width squared, so N falls about as
+    lateral^-1.5: 1 % catches a value stored for a width 0.7 % off.
+    """
+    from porefluid.numerics.shape_factor import EXTENDED_SHAPE_FACTORS, reference_shape_factor
+    from porefluid.physics.presets import GLASS_BEAD_FRICTION_ANGLE, terzaghi_failure_depth, terzaghi_failure_reach
+
+    extent = terzaghi_failure_depth(GLASS_BEAD_FRICTION_ANGLE)
+    aspect = terzaghi_failure_reach(GLASS_BEAD_FRICTION_ANGLE) / extent
+    stored = reference_shape_factor("half_spheroid", extent, aspect)
+    assert stored == EXTENDED_SHAPE_FACTORS[("half_spheroid", extent, aspect)]
+    # 24 and 48 (1.4646, 1.4966; first-order extrapolation 1.5286, 7e-4 off) cost half of 32 and 64.
+    coarse, fine = (shape_factor("half_spheroid", n, extent=extent, aspect=aspect).value for n in (24, 48))
+    assert coarse < fine < stored
+    assert abs(2.0 * fine - coarse - stored) / stored < 1e-2

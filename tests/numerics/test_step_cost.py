@@ -122,8 +122,10 @@ def test_the_stiff_mode_refactorises_rarely(loose_run):
 
 @pytest.mark.slow
 def test_the_stiff_mode_result_is_the_converged_one(loose_run):
-    tight = run("loose_water.toml", LOOSE + ["numerics.closure_tolerance=1e-11", "numerics.coupling_tolerance=1e-13"])
-    assert_same_summary(loose_run, tight, rtol=1e-6)  # measured: 7e-10
+    # Measured 6e-11 (the max penetration).  With 1e-11 and 1e-13 one step of the 771 cannot meet the
+    # tolerance above round-off and is halved: another path of steps, 6e-6 away.
+    tight = run("loose_water.toml", LOOSE + ["numerics.closure_tolerance=1e-10", "numerics.coupling_tolerance=1e-12"])
+    assert_same_summary(loose_run, tight, rtol=1e-6)
 
 
 # --------------------------------------------------------------------------- the algebra

@@ -55,18 +55,18 @@ DEFAULT_MODEL = ["numerics.cell_size=0.00105", "numerics.growth_factor=1.2", "ou
 def test_the_default_models_coupled_step_is_second_order_in_time():
     """The moving sphere and the closure, BDF2, D/24, tolerances tightened to 1e-11.
 
-    Measured against 0.5 us: errors 5.0e-8, 2.4e-9, 2.2e-9 m at 8, 4, 2 us; backward Euler
-    1.1e-5, 5.3e-6, 2.6e-6 (order 1.02).  BDF2 falls faster than second order from 8 to 4 us,
-    then meets a floor of ~2e-9 m (1e-6 of the depth): where the contact passes from the exact
-    operator to the lattice (8 cells across a) depends on where the steps fall.  Against
-    1 us here: the halving from 8 to 4 us must gain at least the factor 4 of second order,
-    and 4 us must be within 1e-8 m.
+    Measured against 0.5 us (the failure-zone kernel, alpha = 4.76): errors 1.27e-7, 6.66e-8,
+    1.79e-8 and 4.3e-9 m at 8, 4, 2 and 1 us, ratios 1.9, 3.7 and 4.2: second order from 4 us
+    down, 8 us outside the asymptotic range.  (With the half ball and alpha = 7.4: 5.0e-8,
+    2.4e-9, 2.2e-9 at 8, 4, 2 us, then a floor of ~2e-9 m.)  Backward Euler is first order
+    (1.1e-5, 5.3e-6, 2.6e-6 then).  Against 1 us here: the halving from 4 to 2 us must gain at
+    least 3.5 of second order's factor 4 (first order would give 2), 2 us within 3e-8 m.
     """
     def penetration(time_step):
         scenario = load_scenario(SCENARIOS / "dense_water.toml", DEFAULT_MODEL + [f"numerics.time_step={time_step}"])
         return run_scenario(scenario).trajectory["penetration"][-1]
 
     reference = penetration(1e-6)
-    coarse, fine = (abs(penetration(dt) - reference) for dt in (8e-6, 4e-6))
-    assert coarse / fine > 4.0, (coarse, fine)
-    assert fine < 1e-8 and coarse < 2e-7
+    coarse, fine = (abs(penetration(dt) - reference) for dt in (4e-6, 2e-6))
+    assert coarse / fine > 3.5, (coarse, fine)
+    assert fine < 3e-8 and coarse < 1e-7

@@ -1,8 +1,9 @@
 """porefluid.physics.kernels: the shear-rate shapes g(r/a, z/a) the sphere carries.
 
-The hemisphere's covered fraction is exact (its volume integral is a^3/3 on
-any grid), the Gaussian's volume converges at the midpoint rule's order; the
-kernel sits under the centre it is given and nowhere above it.
+The hemisphere's and the half spheroid's covered fractions are exact (their
+volume integrals are a^3/3 and lambda^2 a^3/3 on any grid), the Gaussian's
+volume converges at the midpoint rule's order; the kernel sits under the
+centre it is given and nowhere above it.
 """
 
 import math
@@ -64,9 +65,9 @@ def volumes_of(grid):
 
 
 def test_unknown_shape_names_the_choices():
-    with pytest.raises(ValueError, match="unknown source shape 'cone'; allowed: gaussian, hemisphere"):
+    with pytest.raises(ValueError, match="unknown source shape 'cone'; allowed: gaussian, half_spheroid, hemisphere"):
         kernel("cone", tensor_grid(1.0, 1.0, 4, 4), 0.5)
-    assert set(SHAPES) == {"gaussian", "hemisphere"}
+    assert set(SHAPES) == {"gaussian", "half_spheroid", "hemisphere"}
 
 
 @pytest.mark.parametrize("shape", SHAPES)
@@ -94,3 +95,28 @@ def test_gaussian_is_the_product_of_its_factors_and_cut_above_its_centre():
     expected = np.where(zz + depth <= 0.0, np.exp(-(rr ** 2 + (zz + depth) ** 2) / a ** 2), 0.0)
     np.testing.assert_allclose(g, expected, rtol=1e-14)
     assert g.max() <= 1.0
+
+
+@pytest.mark.parametrize("aspect, depth", [(2.90540891691833, 0.0), (2.90540891691833, 0.003), (1.6, 0.0017)])
+def test_half_spheroid_is_the_exact_covered_fraction(aspect, depth):
+    """Sum g V = lambda^2 a^3 / 3 on a graded grid (its semi-axes off the faces), nothing above its centre."""
+    grid = build_grid(0.09, 0.095, 0.0015, 0.03, 1.08)
+    a = 0.0101
+    g = kernel("half_spheroid", grid, a, depth, aspect)
+    np.testing.assert_allclose(grid.cell_volumes @ g, aspect ** 2 * a ** 3 / 3, rtol=1e-12)
+    # Full inside, empty outside, judged by each cell's corners in the spheroid's own metric.
+    centre = -depth
+    rr0, zz0 = np.meshgrid(grid.r_faces[:-1], grid.z_faces[:-1] - centre)
+    rr1, zz1 = np.meshgrid(grid.r_faces[1:], np.minimum(grid.z_faces[1:] - centre, 0.0))
+    image = grid.as_image(g)
+    farthest = (rr1 / aspect) ** 2 + zz0 ** 2
+    nearest = (rr0 / aspect) ** 2 + zz1 ** 2
+    inside = (farthest <= a ** 2) & (grid.z_faces[1:, None] <= centre + 1e-15)
+    np.testing.assert_allclose(image[inside], 1.0, rtol=1e-12)
+    np.testing.assert_array_equal(image[nearest >= a ** 2], 0.0)
+
+
+def test_half_spheroid_of_aspect_one_is_the_hemisphere():
+    grid = build_grid(0.09, 0.095, 0.0015, 0.015, 1.08)
+    np.testing.assert_array_equal(kernel("half_spheroid", grid, 0.0123, 0.002, 1.0),
+                                  kernel("hemisphere", grid, 0.0123, 0.002))

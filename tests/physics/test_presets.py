@@ -3,10 +3,12 @@
 import dataclasses
 import math
 
+import numpy as np
 import pytest
 
 from porefluid.physics.contact import ContactLaw, bearing_capacity_factor
-from porefluid.physics.presets import GLASS_BEAD_FRICTION_ANGLE, PRESET_VALUES, terzaghi_failure_depth
+from porefluid.physics.presets import (GLASS_BEAD_FRICTION_ANGLE, PRESET_VALUES, terzaghi_failure_depth,
+                                      terzaghi_failure_reach)
 from porefluid.scenario.loading import parse_scenario
 from porefluid.scenario.resolve import ResolvedModel, resolve_model
 from porefluid.scenario.schema import MINIMAL_SCENARIO
@@ -23,6 +25,38 @@ def test_terzaghi_failure_depth():
     """exp((pi/2) tan beta): 1 for a frictionless soil, 2.0802 for glass beads (25 degrees)."""
     assert terzaghi_failure_depth(0.0) == 1.0
     assert terzaghi_failure_depth(25.0) == pytest.approx(2.0802, abs=5e-5)
+
+
+def terzaghi_mechanism_outline(beta: float, points: int = 200001):
+    """The lower boundary of Terzaghi's failure zone under a rough strip footing of half-width 1, traced.
+
+    In (x, depth) about the footing's edge (1, 0): the active wedge's side runs to the apex on the axis at
+    beta below the horizontal, so the log spiral r0 exp(theta tan beta), r0 = 1/cos beta, starts at the
+    angle pi - beta and turns down and outwards until it meets the passive Rankine wedge, whose sides lie
+    at pi/4 - beta/2 below the horizontal; the wedge is isosceles, with its base on the surface.  The fan's
+    end is found from the passive side's direction, not from the closed form under test.
+    """
+    end_angle = 0.25 * math.pi - 0.5 * beta
+    theta = np.linspace(0.0, math.pi - beta - end_angle, points)
+    radius = np.exp(theta * math.tan(beta)) / math.cos(beta)
+    angle = math.pi - beta - theta
+    x, depth = 1.0 + radius * np.cos(angle), radius * np.sin(angle)
+    surface_end = 1.0 + 2.0 * (x[-1] - 1.0)  # the isosceles wedge's far corner
+    return x, depth, surface_end
+
+
+@pytest.mark.parametrize("degrees", [0.0, 25.0, 35.0])
+def test_terzaghi_zone_is_the_mechanisms_depth_and_surface_reach(degrees):
+    """The traced spiral's deepest point is exp((pi/2) tan beta); the passive wedge meets the surface at the reach."""
+    x, depth, surface_end = terzaghi_mechanism_outline(math.radians(degrees))
+    assert depth.max() == pytest.approx(terzaghi_failure_depth(degrees), rel=1e-8)
+    assert terzaghi_failure_reach(degrees) == pytest.approx(surface_end, rel=1e-12)
+
+
+def test_terzaghi_failure_reach_values():
+    """6.0439 half-widths for glass beads; 1 + sqrt(2) for a frictionless soil (a circular fan, 45-degree wedge)."""
+    assert terzaghi_failure_reach(25.0) == pytest.approx(6.0439, abs=5e-5)
+    assert terzaghi_failure_reach(0.0) == pytest.approx(1.0 + math.sqrt(2.0), rel=1e-12)
 
 
 def test_every_model_key_has_a_value_in_every_preset():

@@ -169,9 +169,9 @@ def test_darcy_failure_is_flagged_and_recorded(dense):
     assert resolve(fast).numbers.forchheimer_number > MAX_FORCHHEIMER_NUMBER
 
 
-#: The water scenes whose estimated pore flow alpha |dphi| V, with the default model's alpha = 7.4, puts the
-#: Forchheimer number above 1 (dense_water 1.08); with the paper's alpha = 2.5 none is flagged.
-FORCHHEIMER_FLAGGED = {"beads500_water.toml", "dense_water.toml", "glass170_water.toml", "loose_water.toml"}
+#: The water scenes whose estimated pore flow alpha |dphi| V, with the default model's alpha = 4.76, puts the
+#: Forchheimer number above 1 (dense_water 0.70 and loose_water are not); with the paper's alpha = 2.5 none is flagged.
+FORCHHEIMER_FLAGGED = {"beads500_water.toml", "glass170_water.toml"}
 
 
 def test_only_the_forchheimer_estimate_flags_shipped_scenes(scenario_dir):

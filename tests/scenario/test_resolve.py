@@ -69,9 +69,9 @@ def test_medium_of_the_minimal_liquid_scene():
     assert m.bearing_factor == m.critical_bearing_factor == 12.0
     # A vapour pressure is never above the ambient one (a bed under a near vacuum boils at once).
     low = scene("fluid.ambient_pressure=2000.0").medium
-    # The default preset: A(beta) with beta0 = 25 degrees and its alpha (7.4): tan(beta) = 0.4663 + 7.4 * 0.019.
+    # The default preset: A(beta) with beta0 = 25 degrees and its alpha (4.76): tan(beta) = 0.4663 + 4.76 * 0.019.
     default = scene().medium
-    np.testing.assert_allclose(default.bearing_factor, prandtl(math.atan(math.tan(math.radians(25.0)) + 7.4 * 0.019)),
+    np.testing.assert_allclose(default.bearing_factor, prandtl(math.atan(math.tan(math.radians(25.0)) + 4.76 * 0.019)),
                                rtol=1e-12)
     assert low.vapour_pressure == 2000.0
 

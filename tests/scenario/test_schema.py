@@ -40,10 +40,10 @@ def test_key_table_cells():
     assert rows["impactor.diameter"][1:4] == ["m", "required", "[0.0001, 1]"]   # the unit is not repeated
     assert rows["grains.permeability"][2] == "derived"
     assert rows["model.gravity"][2] == "preset: true (paper: false)" and rows["model.drag"][2] == rows["model.gravity"][2]
-    assert rows["model.dilatancy_constant"][2] == "preset: 7.4 (paper: 2.5)"
+    assert rows["model.dilatancy_constant"][2] == "preset: 4.76 (paper: 2.5)"
     assert rows["model.bearing_factor"][2] == "preset: none (paper: 12)"
     assert rows["numerics.time_order"][2:4] == ["2", "one of 1, 2"]
-    assert rows["model.source_shape"][2] == "'hemisphere'"
+    assert rows["model.source_shape"][2] == "preset: 'half_spheroid' (paper: 'hemisphere')"
     assert rows["fluid.viscosity"][3] == "(1e-06, 10000]"
     assert all(rows[k][2] == "required" for k in ("name", "grains.packing_fraction"))
 

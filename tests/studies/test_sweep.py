@@ -178,9 +178,16 @@ def test_ctrl_c_keeps_finished_results_and_the_rerun_resumes(tmp_path, scenario_
         f'base = "{(scenario_dir / "dense_water.toml").as_posix()}"\noutput = "{out.as_posix()}"\n'
         '[set]\n"model.preset" = "paper"\n'
         '[vary]\n"numerics.cell_size" = [0.003, 0.0029, 0.0004, 0.00039]\n', encoding="utf-8")
-    process = subprocess.Popen([sys.executable, "-m", "porefluid", "sweep", str(path), "-j", "2"],
-                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                               start_new_session=True)
+    # The child starts with Ctrl-C's default disposition, as under a terminal, even when this test run
+    # ignores SIGINT (a background job of a non-interactive shell does, and a child inherits an ignored
+    # signal but not a handler): started with `pytest &` the sweep ignored the SIGINT and ran to the end.
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        process = subprocess.Popen([sys.executable, "-m", "porefluid", "sweep", str(path), "-j", "2"],
+                                   stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                                   start_new_session=True)
+    finally:
+        signal.signal(signal.SIGINT, previous)
     deadline = time.monotonic() + 120
     while not list(out.glob("*.h5")) and time.monotonic() < deadline and process.poll() is None:
         time.sleep(0.05)
