@@ -64,7 +64,15 @@ CRITERIA = {
                        ':func:`refinement_difference`). An odd-even mode of the time integration is a property of '
                        'the step and changes with it (ratio 1 or more, whether it is gone or still there at half '
                        'the step); a wiggle of the solution is the same at any step, up to the time error '
-                       '(measured 1.3e-4 to 0.42 on the scenes of this grid).'),
+                       '(measured 1.3e-4 to 0.42 on the scenes of this grid). A discrete event whose time moves '
+                       'with the step (a cavity cell joining, a kink of the closure) also changes at half the '
+                       'step, by the time error: where the ratio reaches the threshold the scene is run at a '
+                       'quarter of the step too, and it passes if its signals converge over the two halvings at '
+                       'an order between :data:`CONVERGENCE_ORDER_RANGE` (reported as ``refined_convergence``, '
+                       'the ratio of the successive differences, :func:`refinement_convergence`): an odd-even '
+                       'mode that stays does not shrink (ratio about 1), one that is gone at half the step leaves '
+                       'the two finer runs alike (a ratio above 2^3, unless it is no larger than the time error '
+                       'itself), a convergent time error shrinks by 2^p.'),
     "monotone": ('Constant-speed scenes only: with U = V constant the pressure at a probe is a monotone reference: '
                  'in the undrained limit P(t) integrates a one-signed source, so |P| never decreases anywhere; in '
                  'the quasi-static and transient regimes the total source (proportional to U a^2) only grows until '
@@ -87,8 +95,13 @@ MOVING_SPHERE_OSCILLATION_NOISE = 1e-4
 #: steps by less than this fraction of them (:func:`refinement_difference`): halfway between an odd-even mode
 #: of the step (1) and a wiggle of the solution (0).
 TIME_REFINEMENT_RATIO = 0.5
+#: Orders of convergence over two halvings of the step (dt, dt/2, dt/4) that make a moving wiggle a time error
+#: (:func:`refinement_convergence`): BDF2 is second order where the solution is smooth and first order across a
+#: kink; a discrete event displaced by O(dt^(1/2)) or more is still convergent, so 0.5 is the least; 3 is the
+#: scheme's order plus one: a faster fall means an artefact of the coarse step alone larger than its time error.
+CONVERGENCE_ORDER_RANGE = (0.5, 3.0)
 #: Version of the criteria, in the digest of the kept verdicts (a change of criterion judges every scene again).
-CRITERIA_VERSION = 2
+CRITERIA_VERSION = 3
 #: Largest drop of |P| at a probe below its running maximum, constant-speed scenes.
 MONOTONE_TOLERANCE = 1e-8
 #: Relative slack of the free-fall speed bound and of the pressure bounds (round-off).
@@ -177,6 +190,7 @@ class StabilityOutcome:
             "monotone_overshoot": value.get("monotone", math.nan),
             "contact_ripple": value.get("contact_ripple", math.nan),
             "refined_difference": value.get("refined_difference", math.nan),
+            "refined_convergence": value.get("refined_convergence", math.nan),
             "bound_margin": value.get("bounds", math.nan),
             "pass": self.passed, "failed": ",".join(self.failures) or "-", "reason": self.reason,
         }
@@ -325,6 +339,30 @@ def refinement_difference(time: np.ndarray, signal: np.ndarray, flags: np.ndarra
     return difference / wiggle if wiggle > 0.0 else (0.0 if difference == 0.0 else math.inf)
 
 
+def refinement_convergence(time: np.ndarray, flags: np.ndarray, runs: list[tuple[np.ndarray, np.ndarray]]) -> float:
+    """Ratio of the successive differences of a signal over two halvings of the step, where it reverses.
+
+    ``runs``: (time, signal) at dt, dt/2 and dt/4; ``time`` and ``flags`` are the coarse run's (``flags`` as
+    :func:`reversals` returns them, for n = 1..N-2).  On the coarse steps n-1, n, n+1 around the flagged n, with
+    every run interpolated linearly in time there: max |x_dt - x_dt/2| / max |x_dt/2 - x_dt/4|.  A time error of
+    order p gives 2^p; an odd-even mode that stays at every step about 1; one present at dt only, larger than
+    the time error, more than 2^3.  Infinite when the two finer runs agree exactly and the coarse one does not;
+    nan with no flag.
+    """
+    flags = np.asarray(flags, dtype=bool)
+    if not flags.any():
+        return math.nan
+    t = np.asarray(time, dtype=float)
+    window = np.zeros(t.size, dtype=bool)
+    for shift in (0, 1, 2):  # flags[k] is the reversal at step k + 1: its stencil is steps k, k + 1, k + 2
+        window[shift:shift + flags.size] |= flags
+    values = [np.interp(t[window], run_time, run_signal) for run_time, run_signal in runs]
+    first, second = float(np.max(np.abs(values[0] - values[1]))), float(np.max(np.abs(values[1] - values[2])))
+    if second > 0.0:
+        return first / second
+    return math.inf if first > 0.0 else 1.0
+
+
 def ripple_resolved(contact_radius: np.ndarray, cell_size: float) -> np.ndarray:
     """Flags per reversal position n: the contact edge moved < h/4 over both steps around n."""
     slow = np.abs(np.diff(np.asarray(contact_radius, dtype=float))) < 0.25 * cell_size
@@ -447,14 +485,55 @@ def _refine_in_time(scene: StabilityScene, simulation: Simulation, result, check
     coarse = oscillation_flags(simulation, result)
     fine = oscillation_flags(fine_simulation, fine_result)
     time, fine_time = result.trajectory["time"], fine_result.trajectory["time"]
-    ratio = 0.0
+    ratio, moving = 0.0, {}
     for name, (signal, flags) in coarse.items():
         in_runs = long_run_flags(flags)
         if in_runs.any():
-            ratio = max(ratio, refinement_difference(time, signal, in_runs, fine_time, fine[name][0]))
+            difference = refinement_difference(time, signal, in_runs, fine_time, fine[name][0])
+            ratio = max(ratio, difference)
+            if difference >= TIME_REFINEMENT_RATIO:
+                moving[name] = in_runs
     run = checks["no_oscillation"][1]
     checks["no_oscillation"] = (ratio < TIME_REFINEMENT_RATIO, run)
     checks["refined_difference"] = (True, ratio)
+    if moving and math.isfinite(ratio):
+        signals = [{name: signal for name, (signal, _) in flagged.items()} for flagged in (coarse, fine)]
+        _converge_in_time(scene, result.diagnostics["max_time_step"], [time, fine_time], signals, moving, checks)
+
+
+def _converge_in_time(scene: StabilityScene, step: float, times: list, signals: list, moving: dict,
+                      checks: dict) -> None:
+    """The wiggles that moved at half the step, judged by their convergence at a quarter of it (in ``checks``)."""
+    quarter_scenario = scene.scenario.with_values(numerics={"time_step": 0.25 * step})
+    try:
+        with np.errstate(over="raise", invalid="raise", divide="raise", under="ignore"):
+            quarter_simulation = Simulation(quarter_scenario)
+            quarter_result = quarter_simulation.run()
+    except (SimulationError, FloatingPointError, ValueError, np.linalg.LinAlgError) as exc:
+        logger.warning("stability: %s at a quarter of the time step failed: %s", scene.label, exc)
+        checks["refined_convergence"] = (True, math.nan)
+        return
+    quarter = oscillation_flags(quarter_simulation, quarter_result)
+    signals = signals + [{name: signal for name, (signal, _) in quarter.items()}]
+    runs = times + [quarter_result.trajectory["time"]]
+    worst = math.nan
+    low, high = (2.0 ** p for p in CONVERGENCE_ORDER_RANGE)
+    passed = True
+    for name, flags in moving.items():
+        convergence = refinement_convergence(runs[0], flags, [(t, s[name]) for t, s in zip(runs, signals)])
+        passed &= low <= convergence <= high
+        # The worst is the one farthest from the accepted range, on a log scale.
+        if math.isnan(worst) or _outside(convergence, low, high) > _outside(worst, low, high):
+            worst = convergence
+    checks["no_oscillation"] = (passed, checks["no_oscillation"][1])
+    checks["refined_convergence"] = (True, worst)
+
+
+def _outside(ratio: float, low: float, high: float) -> float:
+    """How far a convergence ratio lies outside [low, high], in octaves (0 inside)."""
+    if not ratio > 0.0:
+        return math.inf
+    return max(0.0, math.log2(low / ratio), math.log2(ratio / high))
 
 
 def _failure_text(name: str, value: float, checks: dict) -> str:
@@ -462,8 +541,14 @@ def _failure_text(name: str, value: float, checks: dict) -> str:
     if name == "no_oscillation" and "refined_difference" in checks:
         if math.isinf(checks["refined_difference"][1]):
             return f"no_oscillation ({value:.3g} reversals in a row; the run at half the time step failed)"
-        return (f"no_oscillation ({value:.3g} reversals in a row; at half the time step the wiggle changes by "
-                f"{checks['refined_difference'][1]:.3g} of itself, >= {TIME_REFINEMENT_RATIO:g})")
+        text = (f"no_oscillation ({value:.3g} reversals in a row; at half the time step the wiggle changes by "
+                f"{checks['refined_difference'][1]:.3g} of itself, >= {TIME_REFINEMENT_RATIO:g}")
+        if "refined_convergence" in checks:
+            low, high = (2.0 ** p for p in CONVERGENCE_ORDER_RANGE)
+            convergence = checks["refined_convergence"][1]
+            text += ("; the run at a quarter of the step failed" if math.isnan(convergence) else
+                     f"; over two halvings its differences fall by {convergence:.3g}, outside {low:.3g}-{high:g}")
+        return text + ")"
     return f"{name} ({value:.3g})"
 
 
@@ -533,12 +618,13 @@ def stability_report(cells_per_diameter: int = 16, scenes: list[StabilityScene] 
 # --------------------------------------------------------------------------- output
 TABLE_COLUMNS = ["scene", "C", "V_m_s", "dphi", "viscosity_Pa_s", "grain_m", "stop_reason", "n_steps",
                  "max_time_step_s", "min_time_step_used_s", "wall_time_s", "peak_pressure_Pa",
-                 "sign_excursion", "oscillation_run", "refined_difference", "monotone_overshoot", "contact_ripple",
-                 "pass", "failed"]
+                 "sign_excursion", "oscillation_run", "refined_difference", "refined_convergence", "monotone_overshoot",
+                 "contact_ripple", "pass", "failed"]
 CSV_COLUMNS = ["scene", "sweep", "C", "V_m_s", "dphi", "viscosity_Pa_s", "grain_m", "fluid", "motion",
                "stop_reason", "n_steps", "max_time_step_s", "min_time_step_used_s", "wall_time_s",
                "peak_pressure_Pa", "max_cavitating_cells", "bound_margin", "sign_excursion", "oscillation_run",
-               "refined_difference", "monotone_overshoot", "contact_ripple", "pass", "failed", "reason"]
+               "refined_difference", "refined_convergence", "monotone_overshoot", "contact_ripple", "pass", "failed",
+               "reason"]
 
 
 def summary_line(report: StabilityReport) -> str:

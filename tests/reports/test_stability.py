@@ -49,6 +49,46 @@ def test_time_refinement_tells_a_mode_of_the_step_from_a_wiggle_of_the_solution(
     assert stability.refinement_difference(coarse_time, mode, np.zeros(199, bool), fine_time, fine_time) == 0.0
 
 
+def test_two_halvings_tell_a_kink_that_moves_with_the_step_from_a_mode_of_the_step():
+    """Runs at dt, dt/2, dt/4: a kink displaced by half a step (a discrete event whose time depends on the step)
+    fails the half-step comparison but converges at first order; a mode of the step larger than the time error,
+    gone at dt/2 or there at every step, or a jitter that does not shrink, stays outside the accepted orders."""
+    steps = [1.0 / 200, 1.0 / 400, 1.0 / 800]
+    times = [np.linspace(0.0, 1.0, round(1.0 / h) + 1) for h in steps]
+    low, high = (2.0 ** p for p in stability.CONVERGENCE_ORDER_RANGE)
+
+    def smooth(t, h):  # the solution with a second-order time error, 1e-3 at dt
+        return np.sin(3 * t) + 40.0 * h ** 2
+
+    def moving_kink(t, h):  # kinks 2.4 steps apart, each half a step late
+        return smooth(t, h) + 0.02 * np.abs(np.sin(np.pi * (t - 0.5 * h) / 0.012))
+
+    coarse = moving_kink(times[0], steps[0])
+    flags = stability.long_run_flags(stability.reversals(coarse, 1e-6))
+    assert flags.sum() > 20
+    assert stability.refinement_difference(times[0], coarse, flags, times[1], moving_kink(times[1], steps[1])) \
+        >= stability.TIME_REFINEMENT_RATIO
+    runs = [(t, moving_kink(t, h)) for t, h in zip(times, steps)]
+    assert low <= stability.refinement_convergence(times[0], flags, runs) <= high
+    # An odd-even mode of 1e-2 (ten times the time error) at dt only, or at every step.
+    def mode(t, h, everywhere):
+        n = np.arange(t.size)
+        return smooth(t, h) + (0.01 * (-1.0) ** n if everywhere or h == steps[0] else 0.0)
+
+    for everywhere in (False, True):
+        runs = [(t, mode(t, h, everywhere)) for t, h in zip(times, steps)]
+        flags = stability.long_run_flags(stability.reversals(runs[0][1], 1e-6))
+        assert flags.sum() > 100
+        assert stability.refinement_convergence(times[0], flags, runs) > 4 * high
+    # A jitter of the same size at every step (no convergence at all).
+    rng = np.random.default_rng(3)
+    runs = [(t, smooth(t, h) + 0.01 * rng.uniform(-1, 1, t.size)) for t, h in zip(times, steps)]
+    flags = stability.long_run_flags(stability.reversals(runs[0][1], 1e-6))
+    assert flags.any()
+    assert stability.refinement_convergence(times[0], flags, runs) < low
+    assert np.isnan(stability.refinement_convergence(times[0], np.zeros(199, bool), runs))
+
+
 def test_long_run_flags_keep_only_runs_of_the_asked_length():
     flags = np.array([1, 1, 0, 1, 1, 1, 0, 1, 1, 1, 1], dtype=bool)
     np.testing.assert_array_equal(stability.long_run_flags(flags, 3), [0, 0, 0, 1, 1, 1, 0, 1, 1, 1, 1])
