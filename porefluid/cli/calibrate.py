@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 from .common import UsageError
 
 
@@ -13,7 +15,8 @@ def add_command(subparsers, name: str) -> None:
                                           "coefficient and the dilatancy constant, and print them with their "
                                           "residuals and sources.")
     p.add_argument("--cells", type=int, default=32, help="cells per sphere diameter (default 32)")
-    p.add_argument("--rounds", type=int, default=3, help="fits of each constant (default 3)")
+    p.add_argument("--rounds", type=int, default=6,
+                   help="most trials of each constant (default 6; a fit stops when its next step is under 1 %%)")
     p.add_argument("-j", "--jobs", type=int, default=None, help="worker processes (default: all cores)")
     p.add_argument("--quick", action="store_true", help="two dry and two dense conditions at 16 cells (a check)")
     p.add_argument("--predictions", action="store_true",
@@ -31,13 +34,16 @@ def _print_fit(fit) -> None:
     keys = list(fit.residuals)
     print("  " + "condition".ljust(36) + "".join(f"{k:>20}" for k in keys))
     for k, label in enumerate(fit.labels):
-        row = "".join(f"{100 * (2.718281828 ** fit.residuals[q][k] - 1):+19.1f}%" for q in keys)
+        # round(...) + 0.0: a residual of -1e-16 prints +0.0 %, not -0.0 %.
+        row = "".join(f"{round(100 * math.expm1(fit.residuals[q][k]), 1) + 0.0:+19.1f}%" for q in keys)
         print("  " + label.ljust(36) + row)
 
 
 def _cmd_calibrate(args) -> int:
     from ..studies import calibration
 
+    if args.rounds < 2:
+        raise UsageError(f"--rounds: {args.rounds} is outside the allowed range (2 or more: a secant needs two trials)")
     cells = 16 if args.quick else args.cells
     if args.predictions:
         print(f"shipped C_d on dry impacts outside the fit, at {cells} cells per diameter "

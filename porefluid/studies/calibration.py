@@ -281,48 +281,68 @@ def dry_predictions(cells_per_diameter: int = 32, impacts=DRY_PREDICTIONS, worke
              "stop_reason": s["stop_reason"]} for i, s in zip(impacts, summaries)]
 
 
+#: The fits stop when the next secant step would move the constant by less than this (relative): the
+#: residuals of runs on a grid are not smoother than that.
+FIT_TOLERANCE = 0.01
+
+
+def _secant_fit(evaluate, start: float, first_step: float, keys, rounds: int, name: str) -> list:
+    """Trials (value, residuals) of a 1-D least-squares fit in log(value), at most ``rounds`` of them.
+
+    Two trials at ``start`` and ``first_step * start``, then Gauss--Newton steps on the secant of the last two
+    (:func:`_fit_log_linear`), until a step would move the value by less than :data:`FIT_TOLERANCE`: from far
+    off (alpha = 7.4 against an optimum near 4.8) the first secant step falls short, and three rounds did not
+    reach the optimum.
+    """
+    trials = []
+    guesses = [start, first_step * start]
+    while len(trials) < rounds:
+        x = guesses.pop(0) if guesses else _fit_log_linear(trials, keys)
+        if len(trials) >= 2 and min(abs(math.log(x / t[0])) for t in trials) < FIT_TOLERANCE:
+            break
+        residuals = evaluate(x)
+        trials.append((x, residuals))
+        logger.info("%s = %.4g: rms log residual %.3g", name, x, _rms(residuals, keys))
+    return trials
+
+
+def _rms(residuals: dict, keys) -> float:
+    return float(np.sqrt(np.mean(np.square(np.concatenate([residuals[k] for k in keys])))))
+
+
 def fit_drag_coefficient(cells_per_diameter: int = 48, impacts=DRY_IMPACTS, workers=None,
-                         start: float | None = None, rounds: int = 3) -> Fit:
+                         start: float | None = None, rounds: int = 6) -> Fit:
     """C_d minimising the log residuals of the final depths against the Uehara law."""
     references = [{"max_penetration": uehara_reference(i)} for i in impacts]
-    value = start or PRESET_VALUES["default"]["drag_coefficient"]
-    trials, keys = [], ("max_penetration",)
-    guesses = [value, 1.5 * value]
-    for _ in range(rounds):
-        x = guesses.pop(0) if guesses else _fit_log_linear(trials, keys)
+    keys = ("max_penetration",)
+
+    def evaluate(x):
         summaries = run_all((dry_scenario(i, x, cells_per_diameter) for i in impacts), workers)
-        residuals = _log_residuals(summaries, references, keys)
-        trials.append((x, residuals))
-        logger.info("C_d = %.4g: rms log residual %.3g", x, math.sqrt(np.mean(np.square(residuals[keys[0]]))))
-    best = min(trials, key=lambda t: float(np.mean(np.square(t[1][keys[0]]))))
+        return _log_residuals(summaries, references, keys)
+
+    trials = _secant_fit(evaluate, start or PRESET_VALUES["default"]["drag_coefficient"], 1.5, keys, rounds, "C_d")
+    best = min(trials, key=lambda t: _rms(t[1], keys))
     return Fit("drag_coefficient", best[0], [i.label for i in impacts], best[1],
                "Uehara et al., PRL 90, 194301 (2003): d = (0.14/mu)(rho_b/rho_g)^(1/2) D^(2/3) H^(1/3), "
                f"mu = tan {GLASS_BEAD_FRICTION_ANGLE:g} deg",
-               [(x, float(np.sqrt(np.mean(np.square(r[keys[0]]))))) for x, r in trials])
+               [(x, _rms(r, keys)) for x, r in trials])
 
 
 def fit_dilatancy_constant(cells_per_diameter: int = 48, impacts=DENSE_IMPACTS, workers=None,
                            drag_coefficient: float | None = None, start: float | None = None,
-                           rounds: int = 3) -> Fit:
+                           rounds: int = 6) -> Fit:
     """alpha minimising the log residuals of delta_max, t_end and gamma_max against the paper's fit."""
     references = [dense_reference(i) for i in impacts]
     keys = DENSE_KEYS
-    value = start or PRESET_VALUES["default"]["dilatancy_constant"]
-    trials = []
-    guesses = [value, 1.3 * value]
-    for _ in range(rounds):
-        x = guesses.pop(0) if guesses else _fit_log_linear(trials, keys)
-        residuals = _dense_residuals(x, cells_per_diameter, impacts, references, workers, drag_coefficient)
-        trials.append((x, residuals))
-        logger.info("alpha = %.4g: rms log residual %.3g", x,
-                    math.sqrt(np.mean(np.square(np.concatenate([residuals[k] for k in keys])))))
 
-    def rms(t):
-        return float(np.sqrt(np.mean(np.square(np.concatenate([t[1][k] for k in keys])))))
+    def evaluate(x):
+        return _dense_residuals(x, cells_per_diameter, impacts, references, workers, drag_coefficient)
 
-    best = min(trials, key=rms)
+    trials = _secant_fit(evaluate, start or PRESET_VALUES["default"]["dilatancy_constant"], 1.3, keys, rounds,
+                         "alpha")
+    best = min(trials, key=lambda t: _rms(t[1], keys))
     return Fit("dilatancy_constant", best[0], [i.label for i in impacts], best[1], DENSE_SOURCE,
-               [(x, rms((x, r))) for x, r in trials])
+               [(x, _rms(r, keys)) for x, r in trials])
 
 
 def _dense_residuals(dilatancy_constant, cells_per_diameter, impacts, references, workers, drag_coefficient):

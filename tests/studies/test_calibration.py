@@ -37,13 +37,15 @@ def test_scenarios_carry_the_fitted_constant():
     assert dense.grains.packing_fraction == pytest.approx(0.605)
 
 
-def _synthetic_runs(best, exponent, key):
-    """run_all replaced by a model whose log residual is exponent * log(x / best): the fit must find best."""
+def _synthetic_runs(best, exponent, key, curvature=0.0):
+    """run_all replaced by a model whose log residual is exponent u + curvature u^2, u = log(x / best): the fit
+    must find best."""
     def run_all(scenarios, workers=None):
         rows = []
         for scenario in scenarios:
             x = scenario.model.drag_coefficient if key == "drag" else scenario.model.dilatancy_constant
-            factor = (x / best) ** exponent
+            u = math.log(x / best)
+            factor = math.exp(exponent * u + curvature * u * u)
             if key == "drag":
                 rows.append({"max_penetration": factor * calibration.uehara_reference(_dry_of(scenario)),
                              "stop_reason": "stopped"})
@@ -68,15 +70,28 @@ def _dense_of(scenario):
 
 
 def test_each_fit_recovers_a_known_optimum(monkeypatch):
-    """Residuals exactly linear in log(value): the log-linear fit lands on the optimum in its third round."""
+    """Residuals exactly linear in log(value): the log-linear fit lands on the optimum in its third round and
+    stops there (its next step would be zero)."""
     monkeypatch.setattr(calibration, "run_all", _synthetic_runs(3.2, -0.4, "drag"))
-    drag = calibration.fit_drag_coefficient(16, rounds=3)
+    drag = calibration.fit_drag_coefficient(16)
     np.testing.assert_allclose(drag.value, 3.2, rtol=1e-9)
     assert drag.rms < 1e-9 and len(drag.trials) == 3
     monkeypatch.setattr(calibration, "run_all", _synthetic_runs(5.5, -0.3, "alpha"))
-    alpha = calibration.fit_dilatancy_constant(16, rounds=3)
+    alpha = calibration.fit_dilatancy_constant(16)
     np.testing.assert_allclose(alpha.value, 5.5, rtol=1e-9)
     assert set(alpha.residuals) == {"max_penetration", "stop_time", "max_deceleration"}
+    assert len(alpha.trials) == 3
+
+
+def test_a_fit_started_far_off_iterates_to_the_optimum(monkeypatch):
+    """Residuals curved in log(value), the start 55 % above the optimum (alpha 7.4 against 4.76): three rounds
+    stop at 5.35, as the real fit stopped at 5.31; the default rounds reach it and stop before the last."""
+    monkeypatch.setattr(calibration, "run_all", _synthetic_runs(4.76, -0.6, "alpha", curvature=-0.4))
+    short = calibration.fit_dilatancy_constant(16, start=7.4, rounds=3)
+    assert abs(math.log(short.value / 4.76)) > 2 * calibration.FIT_TOLERANCE
+    fit = calibration.fit_dilatancy_constant(16, start=7.4)
+    np.testing.assert_allclose(fit.value, 4.76, rtol=calibration.FIT_TOLERANCE)
+    assert len(fit.trials) < 6
 
 
 def test_first_slow_time_is_the_papers_t_end():
