@@ -101,7 +101,7 @@ TIME_REFINEMENT_RATIO = 0.5
 #: scheme's order plus one: a faster fall means an artefact of the coarse step alone larger than its time error.
 CONVERGENCE_ORDER_RANGE = (0.5, 3.0)
 #: Version of the criteria, in the digest of the kept verdicts (a change of criterion judges every scene again).
-CRITERIA_VERSION = 3
+CRITERIA_VERSION = 4
 #: Largest drop of |P| at a probe below its running maximum, constant-speed scenes.
 MONOTONE_TOLERANCE = 1e-8
 #: Relative slack of the free-fall speed bound and of the pressure bounds (round-off).
@@ -343,11 +343,14 @@ def refinement_convergence(time: np.ndarray, flags: np.ndarray, runs: list[tuple
     """Ratio of the successive differences of a signal over two halvings of the step, where it reverses.
 
     ``runs``: (time, signal) at dt, dt/2 and dt/4; ``time`` and ``flags`` are the coarse run's (``flags`` as
-    :func:`reversals` returns them, for n = 1..N-2).  On the coarse steps n-1, n, n+1 around the flagged n, with
-    every run interpolated linearly in time there: max |x_dt - x_dt/2| / max |x_dt/2 - x_dt/4|.  A time error of
-    order p gives 2^p; an odd-even mode that stays at every step about 1; one present at dt only, larger than
-    the time error, more than 2^3.  Infinite when the two finer runs agree exactly and the coarse one does not;
-    nan with no flag.
+    :func:`reversals` returns them, for n = 1..N-2).  Over the coarse steps n-1 ... n+1 around the flagged n,
+    every run interpolated linearly in time between its own steps: the L1 norm in time of x_dt - x_dt/2 over
+    that of x_dt/2 - x_dt/4.  A time error of order p gives 2^p; an odd-even mode that stays at every step
+    about 1; one present at dt only, larger than the time error, more than 2^3.  The norm is L1 because a
+    solution may jump (a quasi-static pressure when a discrete event of the grid switches its source): a jump
+    whose time moves by O(dt) with the step differs by its whole size near it, so no maximum norm converges
+    there, while its L1 difference is the jump times the shift, O(dt).  Infinite when the two finer runs agree
+    exactly and the coarse one does not; nan with no flag.
     """
     flags = np.asarray(flags, dtype=bool)
     if not flags.any():
@@ -356,8 +359,16 @@ def refinement_convergence(time: np.ndarray, flags: np.ndarray, runs: list[tuple
     window = np.zeros(t.size, dtype=bool)
     for shift in (0, 1, 2):  # flags[k] is the reversal at step k + 1: its stencil is steps k, k + 1, k + 2
         window[shift:shift + flags.size] |= flags
-    values = [np.interp(t[window], run_time, run_signal) for run_time, run_signal in runs]
-    first, second = float(np.max(np.abs(values[0] - values[1]))), float(np.max(np.abs(values[1] - values[2])))
+    norms = np.zeros(2)
+    for k in np.nonzero(window[:-1] & window[1:])[0]:  # each coarse step inside the window
+        # Every run's own steps inside [t_k, t_k+1], so each is integrated as the piecewise-linear signal it is.
+        inside = [run_time[(run_time > t[k]) & (run_time < t[k + 1])] for run_time, _ in runs]
+        points = np.unique(np.concatenate([t[k:k + 2]] + inside))
+        values = [np.interp(points, run_time, run_signal) for run_time, run_signal in runs]
+        for j in range(2):
+            gap = np.abs(values[j] - values[j + 1])
+            norms[j] += float(np.sum(0.5 * (gap[1:] + gap[:-1]) * np.diff(points)))
+    first, second = norms
     if second > 0.0:
         return first / second
     return math.inf if first > 0.0 else 1.0

@@ -51,8 +51,9 @@ def test_time_refinement_tells_a_mode_of_the_step_from_a_wiggle_of_the_solution(
 
 def test_two_halvings_tell_a_kink_that_moves_with_the_step_from_a_mode_of_the_step():
     """Runs at dt, dt/2, dt/4: a kink displaced by half a step (a discrete event whose time depends on the step)
-    fails the half-step comparison but converges at first order; a mode of the step larger than the time error,
-    gone at dt/2 or there at every step, or a jitter that does not shrink, stays outside the accepted orders."""
+    fails the half-step comparison but converges at first order, as does a staircase of jumps; a mode of the
+    step larger than the time error, gone at dt/2 or there at every step, or a jitter that does not shrink,
+    stays outside the accepted orders."""
     steps = [1.0 / 200, 1.0 / 400, 1.0 / 800]
     times = [np.linspace(0.0, 1.0, round(1.0 / h) + 1) for h in steps]
     low, high = (2.0 ** p for p in stability.CONVERGENCE_ORDER_RANGE)
@@ -70,6 +71,21 @@ def test_two_halvings_tell_a_kink_that_moves_with_the_step_from_a_mode_of_the_st
         >= stability.TIME_REFINEMENT_RATIO
     runs = [(t, moving_kink(t, h)) for t, h in zip(times, steps)]
     assert low <= stability.refinement_convergence(times[0], flags, runs) <= high
+    # A sawtooth: a rise of 1e-2 over each 0.012 (2.4 steps) and a drop back, half a step late (the
+    # quasi-static probe of the loose bed, whose source a discrete event of the grid switches): near each
+    # drop the runs differ by the whole drop at every step, in L1 by the drop times the step.
+    def staircase(t, h):
+        return smooth(t, h) + 0.01 * np.mod((t - 0.5 * h) / 0.012, 1.0)
+
+    values = [staircase(t, h) for t, h in zip(times, steps)]
+    largest = [np.abs(np.interp(times[0], t, x) - np.interp(times[0], u, y)).max()
+               for (t, x), (u, y) in zip(zip(times, values), zip(times[1:], values[1:]))]
+    assert largest[0] < 1.5 * largest[1]  # no convergence in the maximum norm
+    runs = [(t, staircase(t, h)) for t, h in zip(times, steps)]
+    flags = stability.long_run_flags(stability.reversals(runs[0][1], 1e-6))
+    assert flags.sum() >= 20
+    convergence = stability.refinement_convergence(times[0], flags, runs)
+    assert low <= convergence <= high, convergence
     # An odd-even mode of 1e-2 (ten times the time error) at dt only, or at every step.
     def mode(t, h, everywhere):
         n = np.arange(t.size)
@@ -79,7 +95,9 @@ def test_two_halvings_tell_a_kink_that_moves_with_the_step_from_a_mode_of_the_st
         runs = [(t, mode(t, h, everywhere)) for t, h in zip(times, steps)]
         flags = stability.long_run_flags(stability.reversals(runs[0][1], 1e-6))
         assert flags.sum() > 100
-        assert stability.refinement_convergence(times[0], flags, runs) > 4 * high
+        convergence = stability.refinement_convergence(times[0], flags, runs)
+        # Gone at dt/2: the two finer runs alike (ratio above the range); there at every step: no fall at all.
+        assert (convergence < low / 1.5) if everywhere else (convergence > 2 * high), convergence
     # A jitter of the same size at every step (no convergence at all).
     rng = np.random.default_rng(3)
     runs = [(t, smooth(t, h) + 0.01 * rng.uniform(-1, 1, t.size)) for t, h in zip(times, steps)]
