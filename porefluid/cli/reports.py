@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 from ..reports import DEFAULT_OUTPUT, STABILITY_CELLS
-from .common import add_quiet_argument
+from .common import UsageError, add_quiet_argument
 from .progress import multi_progress
 
 
@@ -26,6 +27,9 @@ def add_command(subparsers, name: str) -> None:
                    help="accuracy: the gas scene with C of order 0.1-1 (space/time ladders)")
     p.add_argument("--undrained", default="scenarios/powder50_air_vacuum.toml",
                    help="accuracy: the C >> 1 scene (undrained against transient)")
+    p.add_argument("-j", "--jobs", type=int, default=None,
+                   help="stability: scenes judged at once, in as many processes (default: all cores); the "
+                        "accuracy report runs one at a time, since it measures the runs' wall time")
     p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
                    help="override a key in every scene of the report, e.g. --set model.preset='\"paper\"' for "
                         "the paper's law (repeatable; kept runs are told apart by their scenario)")
@@ -42,6 +46,8 @@ def _cmd_report(args) -> int:
     from ..reports.cache import ReportRuns
     from ..scenario.loading import load_scenario
 
+    if args.jobs is not None and args.jobs < 1:
+        raise UsageError(f"--jobs: {args.jobs} is outside the allowed range (1 or more)")
     out = Path(args.output_dir)
     quiet = getattr(args, "quiet", False)
     if args.kind == "accuracy":
@@ -64,7 +70,8 @@ def _cmd_report(args) -> int:
         if args.kind == "accuracy":
             report = accuracy.accuracy_report(*scenes, plan=plan, runs=runs)
         else:
-            report = stability.stability_report(STABILITY_CELLS["quick" if args.quick else "full"], design, runs)
+            report = stability.stability_report(STABILITY_CELLS["quick" if args.quick else "full"], design, runs,
+                                                workers=args.jobs or os.cpu_count() or 1)
     if args.kind == "accuracy":
         print(accuracy.render_text(report))
         paths = accuracy.write_outputs(report, out)

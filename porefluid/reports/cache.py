@@ -117,31 +117,47 @@ class ReportRuns:
     # ------------------------------------------------------------------ stability: verdicts
     def judged(self, scene, run: Callable):
         """``run(scene, progress)`` -> a :class:`~porefluid.reports.stability.StabilityOutcome`, or its kept copy."""
-        from .stability import CRITERIA_VERSION, StabilityOutcome
+        outcome = self.kept_verdict(scene)
+        if outcome is None:
+            outcome = self.keep_verdict(scene, run(scene, self._progress_of(scene.label)))
+        return outcome
+
+    def _verdict_path(self, scene) -> Path | None:
+        from .stability import CRITERIA_VERSION
 
         digest = run_digest(scene.scenario, judged="stability", constant_speed=scene.constant_speed,
                             criteria=CRITERIA_VERSION)
-        path = self._path("stability", scene.label, digest, ".json")
-        if path is not None and not self.force and path.is_file():
-            try:
-                data = json.loads(path.read_text(encoding="utf-8"))
-                if data.get("format") == FORMAT:
-                    outcome = StabilityOutcome(scene, checks={k: tuple(v) for k, v in data["checks"].items()},
-                                               reason=data["reason"], diagnostics=data["diagnostics"],
-                                               summary=data["summary"], wall_time=data["wall_time"])
-                    self.reused += 1
-                    self._done(scene.label, "skipped", outcome.wall_time)
-                    return outcome
-            except (ValueError, KeyError, OSError):
-                logger.warning("%s: unreadable, the scene runs again", path)
-        outcome = run(scene, self._progress_of(scene.label))
+        return self._path("stability", scene.label, digest, ".json")
+
+    def kept_verdict(self, scene):
+        """The kept :class:`~porefluid.reports.stability.StabilityOutcome` of a scene (counted as reused), or None."""
+        from .stability import StabilityOutcome
+
+        path = self._verdict_path(scene)
+        if path is None or self.force or not path.is_file():
+            return None
+        try:
+            data = json.loads(path.read_text(encoding="utf-8"))
+            if data.get("format") == FORMAT:
+                outcome = StabilityOutcome(scene, checks={k: tuple(v) for k, v in data["checks"].items()},
+                                           reason=data["reason"], diagnostics=data["diagnostics"],
+                                           summary=data["summary"], wall_time=data["wall_time"])
+                self.reused += 1
+                self._done(scene.label, "skipped", outcome.wall_time)
+                return outcome
+        except (ValueError, KeyError, OSError):
+            logger.warning("%s: unreadable, the scene runs again", path)
+        return None
+
+    def keep_verdict(self, scene, outcome):
+        """Write a scene's new verdict atomically (when a folder is set), report it, and return it."""
+        path = self._verdict_path(scene)
         if path is not None:
             data = {"format": FORMAT, "label": scene.label, "checks": outcome.checks, "reason": outcome.reason,
                     "diagnostics": outcome.diagnostics, "summary": outcome.summary, "wall_time": outcome.wall_time}
             with atomic_path(path) as temporary:
                 temporary.write_text(json.dumps(data, default=_plain), encoding="utf-8")
-        status = "done" if outcome.passed else "failed"
-        self._done(scene.label, status, outcome.wall_time)
+        self._done(scene.label, "done" if outcome.passed else "failed", outcome.wall_time)
         return outcome
 
 

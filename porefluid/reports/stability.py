@@ -69,7 +69,9 @@ CRITERIA = {
                        'step, by the time error: where the ratio reaches the threshold the scene is run at a '
                        'quarter of the step too, and it passes if its signals converge over the two halvings at '
                        'an order between :data:`CONVERGENCE_ORDER_RANGE` (reported as ``refined_convergence``, '
-                       'the ratio of the successive differences, :func:`refinement_convergence`): an odd-even '
+                       'the ratio of the successive differences in the L1 norm in time over the flagged steps, '
+                       'since a solution that jumps converges in no maximum norm, '
+                       ':func:`refinement_convergence`): an odd-even '
                        'mode that stays does not shrink (ratio about 1), one that is gone at half the step leaves '
                        'the two finer runs alike (a ratio above 2^3, unless it is no larger than the time error '
                        'itself), a convergent time error shrinks by 2^p.'),
@@ -612,18 +614,39 @@ class StabilityReport:
 
 
 def stability_report(cells_per_diameter: int = 16, scenes: list[StabilityScene] | None = None,
-                     runs=None) -> StabilityReport:
+                     runs=None, workers: int = 1) -> StabilityReport:
     """Run the designed grid (or the given scenes) and judge every scene.
 
     ``runs``: a :class:`~porefluid.reports.cache.ReportRuns` that keeps each
     verdict and reuses it next time, and reports progress (default: neither).
+    ``workers`` > 1 judges the scenes that have no kept verdict in as many spawned processes (each run pins
+    its BLAS to one thread); the verdicts are the same, and each is kept as it arrives, so an interrupted
+    report resumes from them.  The scenes' progress fractions are not reported then, only their ends.
     """
     from .cache import ReportRuns
 
     scenes = design(cells_per_diameter) if scenes is None else scenes
     runs = runs or ReportRuns()
     runs.total = runs.total or len(scenes)
-    return StabilityReport([runs.judged(s, run_scene) for s in scenes], cells_per_diameter)
+    if workers <= 1:
+        return StabilityReport([runs.judged(s, run_scene) for s in scenes], cells_per_diameter)
+    outcomes = {k: runs.kept_verdict(s) for k, s in enumerate(scenes)}
+    missing = [k for k, outcome in outcomes.items() if outcome is None]
+    if missing:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor, as_completed
+
+        context = multiprocessing.get_context("spawn")
+        with ProcessPoolExecutor(max_workers=min(workers, len(missing)), mp_context=context) as pool:
+            futures = {pool.submit(run_scene, scenes[k]): k for k in missing}
+            try:
+                for future in as_completed(futures):
+                    k = futures[future]
+                    outcomes[k] = runs.keep_verdict(scenes[k], future.result())
+            except BaseException:
+                pool.shutdown(wait=False, cancel_futures=True)
+                raise
+    return StabilityReport([outcomes[k] for k in range(len(scenes))], cells_per_diameter)
 
 
 # --------------------------------------------------------------------------- output

@@ -176,11 +176,29 @@ def test_stability_grid_quick_every_scene_passes(tmp_path, capsys):
         assert r["stop_reason"] in ("stopped", "end_time")
 
 
+def test_scenes_judged_in_two_processes_get_the_verdicts_of_one_and_are_kept(tmp_path):
+    """workers=2: the same checks as in this process, kept as they arrive and reused by the next report."""
+    from porefluid.reports.cache import ReportRuns
+
+    scenes = [s for s in stability.design(16) if s.label in ("air P0=0.03 dphi=-0.05", "air P0=100 dphi=-0.05")]
+    assert len(scenes) == 2
+    serial = stability.stability_report(16, scenes)
+    parallel = stability.stability_report(16, scenes, ReportRuns(folder=tmp_path), workers=2)
+    assert [o.scene.label for o in parallel.outcomes] == [s.label for s in scenes]
+    for one, two in zip(serial.outcomes, parallel.outcomes):
+        assert one.checks == two.checks and one.passed and two.passed
+        assert one.diagnostics["n_steps"] == two.diagnostics["n_steps"]
+    again = ReportRuns(folder=tmp_path)
+    kept = stability.stability_report(16, scenes, again, workers=2)
+    assert again.reused == 2 and [o.checks for o in kept.outcomes] == [o.checks for o in parallel.outcomes]
+
+
 def test_a_failing_scene_is_listed_and_exits_with_status_one(tmp_path, capsys, monkeypatch):
     scene = stability.design(16)[0]
     failing = stability.StabilityOutcome(scene, checks={"feasible": (True, 0.0), "no_oscillation": (False, 7.0)},
                                          reason="no_oscillation (7)")
-    monkeypatch.setattr(stability, "stability_report", lambda *args: stability.StabilityReport([failing], 16))
+    monkeypatch.setattr(stability, "stability_report",
+                        lambda *args, **kwargs: stability.StabilityReport([failing], 16))
     code = main(["report", "stability", "--quick", "--output-dir", str(tmp_path)])
     printed = capsys.readouterr().out
     assert code == 1
