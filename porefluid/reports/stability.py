@@ -370,7 +370,7 @@ def refinement_convergence(time: np.ndarray, flags: np.ndarray, runs: list[tuple
         for j in range(2):
             gap = np.abs(values[j] - values[j + 1])
             norms[j] += float(np.sum(0.5 * (gap[1:] + gap[:-1]) * np.diff(points)))
-    first, second = norms
+    first, second = float(norms[0]), float(norms[1])
     if second > 0.0:
         return first / second
     return math.inf if first > 0.0 else 1.0
