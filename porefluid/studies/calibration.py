@@ -23,6 +23,7 @@ simulated to reference values.
 from __future__ import annotations
 
 import logging
+import functools
 import math
 import os
 from concurrent.futures import ProcessPoolExecutor
@@ -152,6 +153,12 @@ def dense_scenario(impact: DenseImpact, dilatancy_constant: float, cells_per_dia
 
 def dense_reference(impact: DenseImpact) -> dict:
     """The paper's fit (refined model, beta0 = 25 degrees, alpha = 2.5): delta_max, t_end, gamma_max."""
+    return dict(_dense_reference(impact))
+
+
+@functools.lru_cache(maxsize=None)
+def _dense_reference(impact: DenseImpact) -> dict:
+    # Solved once per condition (0.15 s of ODE): every trial of a fit builds its scenes' end times from it.
     trajectory = solve_refined_model(impact.diameter, impact.speed, DENSE_SPHERE_DENSITY, impact.permeability,
                                      impact.viscosity, PAPER_FIT["dilatancy_constant"],
                                      math.radians(PAPER_FIT["friction_angle"]), impact.packing_excess)
