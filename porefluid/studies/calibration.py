@@ -22,8 +22,8 @@ simulated to reference values.
 
 from __future__ import annotations
 
-import logging
 import functools
+import logging
 import math
 import os
 from concurrent.futures import ProcessPoolExecutor
