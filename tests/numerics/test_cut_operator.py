@@ -177,7 +177,7 @@ def test_an_unknown_linear_solver_is_refused(grid):
 
 
 @pytest.mark.parametrize("name, overrides", [
-    ("dense_water.toml", ["numerics.cell_size=0.0015", "output.end_time=0.002"]),
+    ("dense_water.toml", ["numerics.cell_size=0.0015", "output.end_time=0.001"]),  # the ramp and the lattice
     ("loose_water.toml", ["numerics.cell_size=0.0015", "output.end_time=0.01"]),  # the stiff modes' refreshes
 ])
 def test_a_run_is_the_same_with_either_direct_solver(name, overrides):

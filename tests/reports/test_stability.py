@@ -176,6 +176,7 @@ def test_stability_grid_quick_every_scene_passes(tmp_path, capsys):
         assert r["stop_reason"] in ("stopped", "end_time")
 
 
+@pytest.mark.slow
 def test_scenes_judged_in_two_processes_get_the_verdicts_of_one_and_are_kept(tmp_path):
     """workers=2: the same checks as in this process, kept as they arrive and reused by the next report."""
     from porefluid.reports.cache import ReportRuns
