@@ -484,17 +484,24 @@ def oscillation_flags(simulation: Simulation, result) -> dict[str, tuple[np.ndar
     return flagged
 
 
-def _refine_in_time(scene: StabilityScene, simulation: Simulation, result, checks: dict) -> None:
-    """Judge a run of reversals again against the same scene at half the time step (in ``checks``)."""
-    fine_scenario = scene.scenario.with_values(numerics={"time_step": 0.5 * result.diagnostics["max_time_step"]})
+def _run_at_step(scene: StabilityScene, time_step: float, what: str):
+    """(simulation, result) of the scene at another largest time step, with the traps on; None if it fails."""
     try:
         with np.errstate(over="raise", invalid="raise", divide="raise", under="ignore"):
-            fine_simulation = Simulation(fine_scenario)
-            fine_result = fine_simulation.run()
+            simulation = Simulation(scene.scenario.with_values(numerics={"time_step": time_step}))
+            return simulation, simulation.run()
     except (SimulationError, FloatingPointError, ValueError, np.linalg.LinAlgError) as exc:
-        logger.warning("stability: %s at half the time step failed: %s", scene.label, exc)
+        logger.warning("stability: %s at %s failed: %s", scene.label, what, exc)
+        return None
+
+
+def _refine_in_time(scene: StabilityScene, simulation: Simulation, result, checks: dict) -> None:
+    """Judge a run of reversals again against the same scene at half the time step (in ``checks``)."""
+    fine_run = _run_at_step(scene, 0.5 * result.diagnostics["max_time_step"], "half the time step")
+    if fine_run is None:
         checks["refined_difference"] = (True, math.inf)
         return
+    fine_simulation, fine_result = fine_run
     coarse = oscillation_flags(simulation, result)
     fine = oscillation_flags(fine_simulation, fine_result)
     time, fine_time = result.trajectory["time"], fine_result.trajectory["time"]
@@ -517,15 +524,11 @@ def _refine_in_time(scene: StabilityScene, simulation: Simulation, result, check
 def _converge_in_time(scene: StabilityScene, step: float, times: list, signals: list, moving: dict,
                       checks: dict) -> None:
     """The wiggles that moved at half the step, judged by their convergence at a quarter of it (in ``checks``)."""
-    quarter_scenario = scene.scenario.with_values(numerics={"time_step": 0.25 * step})
-    try:
-        with np.errstate(over="raise", invalid="raise", divide="raise", under="ignore"):
-            quarter_simulation = Simulation(quarter_scenario)
-            quarter_result = quarter_simulation.run()
-    except (SimulationError, FloatingPointError, ValueError, np.linalg.LinAlgError) as exc:
-        logger.warning("stability: %s at a quarter of the time step failed: %s", scene.label, exc)
+    quarter_run = _run_at_step(scene, 0.25 * step, "a quarter of the time step")
+    if quarter_run is None:
         checks["refined_convergence"] = (True, math.nan)
         return
+    quarter_simulation, quarter_result = quarter_run
     quarter = oscillation_flags(quarter_simulation, quarter_result)
     signals = signals + [{name: signal for name, (signal, _) in quarter.items()}]
     runs = times + [quarter_result.trajectory["time"]]
