@@ -637,19 +637,35 @@ def stability_report(cells_per_diameter: int = 16, scenes: list[StabilityScene] 
     missing = [k for k, outcome in outcomes.items() if outcome is None]
     if missing:
         import multiprocessing
-        from concurrent.futures import ProcessPoolExecutor, as_completed
 
         context = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(max_workers=min(workers, len(missing)), mp_context=context) as pool:
-            futures = {pool.submit(run_scene, scenes[k]): k for k in missing}
-            try:
-                for future in as_completed(futures):
-                    k = futures[future]
-                    outcomes[k] = runs.keep_verdict(scenes[k], future.result())
-            except BaseException:
-                pool.shutdown(wait=False, cancel_futures=True)
-                raise
+        pool = context.Pool(min(workers, len(missing)), initializer=_worker_init,
+                            initargs=(logging.getLogger("porefluid").getEffectiveLevel(),))
+        try:
+            for k, outcome in pool.imap_unordered(_judge_one, [(k, scenes[k]) for k in missing]):
+                outcomes[k] = runs.keep_verdict(scenes[k], outcome)
+            pool.close()
+        except BaseException:
+            # Ctrl-C (the workers ignore it) or a failure: the running scenes are dropped, not waited for; the
+            # verdicts kept so far stay, and the next report starts from them.
+            pool.terminate()
+            raise
+        finally:
+            pool.join()
     return StabilityReport([outcomes[k] for k in range(len(scenes))], cells_per_diameter)
+
+
+def _worker_init(log_level: int) -> None:
+    """A report's worker: Ctrl-C is the parent's to handle, and it logs at the parent's level."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    logging.getLogger("porefluid").setLevel(log_level)
+
+
+def _judge_one(job):
+    k, scene = job
+    return k, run_scene(scene)
 
 
 # --------------------------------------------------------------------------- output
