@@ -198,27 +198,12 @@ def test_scenes_judged_in_two_processes_get_the_verdicts_of_one_and_are_kept(tmp
 def test_ctrl_c_on_a_parallel_report_keeps_its_verdicts_and_the_rerun_reuses_them(tmp_path):
     """A real SIGINT to the process group of ``porefluid report stability --quick -j 2``: the workers ignore it,
     the parent drops the running scenes at once, exits 130, and the next report starts from the kept verdicts."""
-    import os
-    import signal
-    import subprocess
-    import sys
-    import time
+    from tests.processes import interrupt_when
 
     runs = tmp_path / "runs"
-    # Started with Ctrl-C's default disposition, as under a terminal (see the sweep's Ctrl-C test).
-    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
-    try:
-        process = subprocess.Popen([sys.executable, "-m", "porefluid", "report", "stability", "--quick", "-j", "2",
-                                    "--output-dir", str(tmp_path)], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                   text=True, start_new_session=True)
-    finally:
-        signal.signal(signal.SIGINT, previous)
-    deadline = time.monotonic() + 300
-    while not list(runs.glob("stability-*.json")) and time.monotonic() < deadline and process.poll() is None:
-        time.sleep(0.05)
-    os.killpg(process.pid, signal.SIGINT)
-    text, _ = process.communicate(timeout=120)  # a guard against a hang, not a measurement
-    assert process.returncode == 130, text
+    code, text = interrupt_when(["report", "stability", "--quick", "-j", "2", "--output-dir", str(tmp_path)],
+                                lambda: bool(list(runs.glob("stability-*.json"))))
+    assert code == 130, text
     kept = sorted(runs.glob("stability-*.json"))
     assert 1 <= len(kept) < len(stability.design(16)), text
     assert list(runs.glob("*.partial")) == [] and not (tmp_path / "stability.csv").exists()

@@ -164,11 +164,7 @@ def test_command_line_dry_run_and_run(tmp_path, scenario_dir, capsys):
 @pytest.mark.slow
 def test_ctrl_c_keeps_finished_results_and_the_rerun_resumes(tmp_path, scenario_dir):
     """A real SIGINT to the whole process group, as a terminal's Ctrl-C sends it."""
-    import os
-    import signal
-    import subprocess
-    import sys
-    import time
+    from tests.processes import interrupt_when
 
     path = tmp_path / "ctrl_c.toml"
     out = tmp_path / "out"
@@ -178,22 +174,8 @@ def test_ctrl_c_keeps_finished_results_and_the_rerun_resumes(tmp_path, scenario_
         f'base = "{(scenario_dir / "dense_water.toml").as_posix()}"\noutput = "{out.as_posix()}"\n'
         '[set]\n"model.preset" = "paper"\n'
         '[vary]\n"numerics.cell_size" = [0.003, 0.0029, 0.0004, 0.00039]\n', encoding="utf-8")
-    # The child starts with Ctrl-C's default disposition, as under a terminal, even when this test run
-    # ignores SIGINT (a background job of a non-interactive shell does, and a child inherits an ignored
-    # signal but not a handler): started with `pytest &` the sweep ignored the SIGINT and ran to the end.
-    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
-    try:
-        process = subprocess.Popen([sys.executable, "-m", "porefluid", "sweep", str(path), "-j", "2"],
-                                   stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                                   start_new_session=True)
-    finally:
-        signal.signal(signal.SIGINT, previous)
-    deadline = time.monotonic() + 120
-    while not list(out.glob("*.h5")) and time.monotonic() < deadline and process.poll() is None:
-        time.sleep(0.05)
-    os.killpg(process.pid, signal.SIGINT)
-    text, _ = process.communicate(timeout=120)
-    assert process.returncode == 130, text
+    code, text = interrupt_when(["sweep", str(path), "-j", "2"], lambda: bool(list(out.glob("*.h5"))), wait=120)
+    assert code == 130, text
     assert "run the same command to resume" in text
     finished = sorted(out.glob("*.h5"))
     assert 1 <= len(finished) < 4, text
