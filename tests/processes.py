@@ -1,4 +1,4 @@
-"""A command line run as a terminal runs it, then interrupted with a real Ctrl-C (the sweep's and the reports' tests)."""
+"""A command line run as a terminal runs it, then interrupted by a real Ctrl-C (sweep and report tests)."""
 
 import os
 import signal
