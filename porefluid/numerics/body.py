@@ -22,7 +22,10 @@ SNAP = 1e-10
 
 def _snap(fraction: np.ndarray) -> np.ndarray:
     """Round-off fractions set to exactly 0 or 1, so that a cell the sphere only grazes cannot flicker."""
-    return np.where(fraction < SNAP, 0.0, np.where(fraction > 1.0 - SNAP, 1.0, fraction))
+    fraction = np.array(fraction)
+    fraction[fraction < SNAP] = 0.0
+    fraction[fraction > 1.0 - SNAP] = 1.0
+    return fraction
 
 
 @dataclass(frozen=True)

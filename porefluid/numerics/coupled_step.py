@@ -221,11 +221,15 @@ class Source:
         else:
             phi_eq = self.phi_c
         x = self._guess
+        target = remainder + k * phi_eq
         for _ in range(PACKING_ITERATIONS):
-            phi = np.exp(x)
-            update = (c1 * x - remainder + k * (phi - phi_eq)) / (c1 + k * phi)
+            k_phi = k * np.exp(x)
+            update = (c1 * x - target + k_phi) / (c1 + k_phi)
             x = x - update
-            if np.max(np.abs(update), initial=0.0) < PACKING_TOLERANCE:
+            largest = np.max(np.abs(update), initial=0.0)
+            # Newton on c1 x + k e^x = target: the error after an update u is (k phi / 2 (c1 + k phi)) u^2 < u^2 / 2,
+            # so the iteration has met the tolerance once u^2 / 2 is below it (an iteration less than a test on u).
+            if 0.5 * largest * largest < PACKING_TOLERANCE:
                 break
         self._guess = x
         phi = np.exp(x)

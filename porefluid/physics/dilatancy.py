@@ -52,9 +52,11 @@ def grain_stress(effective_stress, collisional_stress):
     """(p_g, d p_g / d sigma'): the stress the grains carry, smooth in sigma' and at least the collisional one."""
     s = np.maximum(collisional_stress, 1e-300)
     x = effective_stress / s
-    # softplus, written to stay finite for large |x|
-    softplus = np.where(x > 30.0, x, np.log1p(np.exp(np.minimum(x, 30.0))))
-    sigmoid = np.where(x > 30.0, 1.0, 1.0 / (1.0 + np.exp(-np.maximum(x, -700.0))))
+    # softplus and its slope from one exponential, exp(-|x|) <= 1, so finite for any x:
+    # log(1 + e^x) = max(x, 0) + log(1 + e^-|x|), and the sigmoid 1 / (1 + e^-x) or e^x / (1 + e^x).
+    decay = np.exp(-np.abs(x))
+    softplus = np.maximum(x, 0.0) + np.log1p(decay)
+    sigmoid = np.where(x >= 0.0, 1.0, decay) / (1.0 + decay)
     return s * (1.0 + softplus), sigmoid
 
 

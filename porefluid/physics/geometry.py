@@ -18,10 +18,11 @@ def _covered_integral(s, radius_squared, low, high):
     Written as an integral of the excess over ``low`` so that a cell the ball
     misses gets exactly zero (no cancellation of two equal large terms).
     """
-    s_high = np.sqrt(np.clip(radius_squared - high, 0.0, None))  # |t| below this: clip at high
-    s_low = np.sqrt(np.clip(radius_squared - low, 0.0, None))    # |t| above this: nothing covered
+    # (np.maximum and np.minimum rather than np.clip: the same values at a third of the call's overhead)
+    s_high = np.sqrt(np.maximum(radius_squared - high, 0.0))  # |t| below this: clip at high
+    s_low = np.sqrt(np.maximum(radius_squared - low, 0.0))    # |t| above this: nothing covered
     u = np.abs(s)
-    middle = np.clip(u, s_high, s_low)
+    middle = np.minimum(np.maximum(u, s_high), s_low)
     # integral of R^2 - low - t^2 from s_high to middle, factorised against cancellation.
     arc = (middle - s_high) * (radius_squared - low - (middle * middle + middle * s_high + s_high * s_high) / 3.0)
     return np.sign(s) * ((high - low) * np.minimum(u, s_high) + arc)
@@ -42,22 +43,22 @@ def ball_volume_fractions(r_faces, z_faces, centre_z: float, radius: float, belo
     R2 = radius * radius
     covered = _covered_integral(z1 - centre_z, R2, low, high) - _covered_integral(z0 - centre_z, R2, low, high)
     full = (high - low) * (np.asarray(z_faces[1:]) - np.asarray(z_faces[:-1]))[:, None]
-    return np.clip(covered / full, 0.0, 1.0)
+    return np.minimum(np.maximum(covered / full, 0.0), 1.0)
 
 
 def radial_face_fractions(r_faces, z_faces, centre_z: float, radius: float) -> np.ndarray:
     """Covered fraction of the faces r = r_faces[i] (cylinder segments), (n_z, n_r + 1)."""
     r = np.asarray(r_faces)[None, :]
-    half_height = np.sqrt(np.clip(radius * radius - r * r, 0.0, None))
+    half_height = np.sqrt(np.maximum(radius * radius - r * r, 0.0))
     z0, z1 = np.asarray(z_faces[:-1])[:, None], np.asarray(z_faces[1:])[:, None]
-    inside = np.clip(np.minimum(z1, centre_z + half_height) - np.maximum(z0, centre_z - half_height), 0.0, None)
+    inside = np.maximum(np.minimum(z1, centre_z + half_height) - np.maximum(z0, centre_z - half_height), 0.0)
     return inside / (z1 - z0)
 
 
 def axial_face_fractions(r_faces, z_faces, centre_z: float, radius: float) -> np.ndarray:
     """Covered fraction of the faces z = z_faces[j] (annuli), (n_z + 1, n_r)."""
     z = np.asarray(z_faces)[:, None]
-    chord_squared = np.clip(radius * radius - (z - centre_z) ** 2, 0.0, None)
+    chord_squared = np.maximum(radius * radius - (z - centre_z) ** 2, 0.0)
     r0, r1 = np.asarray(r_faces[:-1])[None, :], np.asarray(r_faces[1:])[None, :]
     low, high = r0 * r0, r1 * r1
-    return (np.clip(chord_squared, low, high) - low) / (high - low)
+    return (np.minimum(np.maximum(chord_squared, low), high) - low) / (high - low)
