@@ -376,6 +376,48 @@ def refinement_convergence(time: np.ndarray, flags: np.ndarray, runs: list[tuple
     return math.inf if first > 0.0 else 1.0
 
 
+#: The synthetic signals :func:`synthetic_refinement_cases` judges, and what each stands for.
+SYNTHETIC_CASES = {
+    "moving kink": "kinks 2.4 steps apart, each half a step late (a discrete event whose time moves with the step)",
+    "staircase": "a sawtooth of rises and drops, each drop half a step late (a quasi-static pressure switched by "
+                 "an event of the grid)",
+    "mode at dt only": "an odd-even mode of 10x the time error, gone at dt/2",
+    "mode at every step": "the same odd-even mode at every step",
+    "jitter": "a random jitter of the same size at every step",
+}
+
+
+def synthetic_signal(case: str, time: np.ndarray, step: float, coarse_step: float, seed: int = 3) -> np.ndarray:
+    """One of :data:`SYNTHETIC_CASES` at a step: sin(3t) with a second-order time error of 1e-3 at 1/200, plus
+    the case's defect."""
+    smooth = np.sin(3.0 * time) + 40.0 * step ** 2
+    if case == "moving kink":
+        return smooth + 0.02 * np.abs(np.sin(np.pi * (time - 0.5 * step) / 0.012))
+    if case == "staircase":
+        return smooth + 0.01 * np.mod((time - 0.5 * step) / 0.012, 1.0)
+    if case in ("mode at dt only", "mode at every step"):
+        present = case == "mode at every step" or step == coarse_step
+        return smooth + (0.01 * (-1.0) ** np.arange(time.size) if present else 0.0)
+    if case == "jitter":
+        return smooth + 0.01 * np.random.default_rng(seed + round(coarse_step / step)).uniform(-1, 1, time.size)
+    raise ValueError(f"unknown synthetic case {case!r}; allowed: {', '.join(SYNTHETIC_CASES)}")
+
+
+def synthetic_refinement_cases(steps=(1.0 / 200, 1.0 / 400, 1.0 / 800)) -> dict[str, float]:
+    """case -> :func:`refinement_convergence` of the synthetic signals at dt, dt/2, dt/4 over t in [0, 1].
+
+    What the two-halving rule makes of known defects: a moving kink and a staircase converge (inside
+    :data:`CONVERGENCE_ORDER_RANGE`), a mode of the step or a jitter does not.
+    """
+    times = [np.linspace(0.0, 1.0, round(1.0 / h) + 1) for h in steps]
+    ratios = {}
+    for case in SYNTHETIC_CASES:
+        runs = [(t, synthetic_signal(case, t, h, steps[0])) for t, h in zip(times, steps)]
+        flags = long_run_flags(reversals(runs[0][1], 1e-6))
+        ratios[case] = refinement_convergence(times[0], flags, runs)
+    return ratios
+
+
 def ripple_resolved(contact_radius: np.ndarray, cell_size: float) -> np.ndarray:
     """Flags per reversal position n: the contact edge moved < h/4 over both steps around n."""
     slow = np.abs(np.diff(np.asarray(contact_radius, dtype=float))) < 0.25 * cell_size

@@ -53,58 +53,38 @@ def test_two_halvings_tell_a_kink_that_moves_with_the_step_from_a_mode_of_the_st
     """Runs at dt, dt/2, dt/4: a kink displaced by half a step (a discrete event whose time depends on the step)
     fails the half-step comparison but converges at first order, as does a staircase of jumps; a mode of the
     step larger than the time error, gone at dt/2 or there at every step, or a jitter that does not shrink,
-    stays outside the accepted orders."""
+    stays outside the accepted orders (the README's figures: ``synthetic_refinement_cases``)."""
     steps = [1.0 / 200, 1.0 / 400, 1.0 / 800]
     times = [np.linspace(0.0, 1.0, round(1.0 / h) + 1) for h in steps]
     low, high = (2.0 ** p for p in stability.CONVERGENCE_ORDER_RANGE)
 
-    def smooth(t, h):  # the solution with a second-order time error, 1e-3 at dt
-        return np.sin(3 * t) + 40.0 * h ** 2
+    def runs_of(case):
+        return [(t, stability.synthetic_signal(case, t, h, steps[0])) for t, h in zip(times, steps)]
 
-    def moving_kink(t, h):  # kinks 2.4 steps apart, each half a step late
-        return smooth(t, h) + 0.02 * np.abs(np.sin(np.pi * (t - 0.5 * h) / 0.012))
-
-    coarse = moving_kink(times[0], steps[0])
-    flags = stability.long_run_flags(stability.reversals(coarse, 1e-6))
+    kink = runs_of("moving kink")
+    flags = stability.long_run_flags(stability.reversals(kink[0][1], 1e-6))
     assert flags.sum() > 20
-    assert stability.refinement_difference(times[0], coarse, flags, times[1], moving_kink(times[1], steps[1])) \
+    assert stability.refinement_difference(times[0], kink[0][1], flags, times[1], kink[1][1]) \
         >= stability.TIME_REFINEMENT_RATIO
-    runs = [(t, moving_kink(t, h)) for t, h in zip(times, steps)]
-    assert low <= stability.refinement_convergence(times[0], flags, runs) <= high
-    # A sawtooth: a rise of 1e-2 over each 0.012 (2.4 steps) and a drop back, half a step late (the
-    # quasi-static probe of the loose bed, whose source a discrete event of the grid switches): near each
-    # drop the runs differ by the whole drop at every step, in L1 by the drop times the step.
-    def staircase(t, h):
-        return smooth(t, h) + 0.01 * np.mod((t - 0.5 * h) / 0.012, 1.0)
-
-    values = [staircase(t, h) for t, h in zip(times, steps)]
+    # The staircase: near each drop the runs differ by the whole drop at every step (no convergence in the
+    # maximum norm), in L1 by the drop times the step.
+    stairs = runs_of("staircase")
     largest = [np.abs(np.interp(times[0], t, x) - np.interp(times[0], u, y)).max()
-               for (t, x), (u, y) in zip(zip(times, values), zip(times[1:], values[1:]))]
-    assert largest[0] < 1.5 * largest[1]  # no convergence in the maximum norm
-    runs = [(t, staircase(t, h)) for t, h in zip(times, steps)]
-    flags = stability.long_run_flags(stability.reversals(runs[0][1], 1e-6))
-    assert flags.sum() >= 20
-    convergence = stability.refinement_convergence(times[0], flags, runs)
-    assert low <= convergence <= high, convergence
-    # An odd-even mode of 1e-2 (ten times the time error) at dt only, or at every step.
-    def mode(t, h, everywhere):
-        n = np.arange(t.size)
-        return smooth(t, h) + (0.01 * (-1.0) ** n if everywhere or h == steps[0] else 0.0)
-
-    for everywhere in (False, True):
-        runs = [(t, mode(t, h, everywhere)) for t, h in zip(times, steps)]
-        flags = stability.long_run_flags(stability.reversals(runs[0][1], 1e-6))
-        assert flags.sum() > 100
-        convergence = stability.refinement_convergence(times[0], flags, runs)
-        # Gone at dt/2: the two finer runs alike (ratio above the range); there at every step: no fall at all.
-        assert (convergence < low / 1.5) if everywhere else (convergence > 2 * high), convergence
-    # A jitter of the same size at every step (no convergence at all).
-    rng = np.random.default_rng(3)
-    runs = [(t, smooth(t, h) + 0.01 * rng.uniform(-1, 1, t.size)) for t, h in zip(times, steps)]
-    flags = stability.long_run_flags(stability.reversals(runs[0][1], 1e-6))
-    assert flags.any()
-    assert stability.refinement_convergence(times[0], flags, runs) < low
-    assert np.isnan(stability.refinement_convergence(times[0], np.zeros(199, bool), runs))
+               for (t, x), (u, y) in zip(stairs, stairs[1:])]
+    assert largest[0] < 1.5 * largest[1]
+    assert stability.long_run_flags(stability.reversals(stairs[0][1], 1e-6)).sum() >= 20
+    for case in ("mode at dt only", "mode at every step"):
+        assert stability.long_run_flags(stability.reversals(runs_of(case)[0][1], 1e-6)).sum() > 100
+    assert stability.long_run_flags(stability.reversals(runs_of("jitter")[0][1], 1e-6)).any()
+    ratios = stability.synthetic_refinement_cases(steps)
+    assert set(ratios) == set(stability.SYNTHETIC_CASES)
+    assert low <= ratios["moving kink"] <= high and low <= ratios["staircase"] <= high, ratios
+    # Gone at dt/2: the two finer runs alike (ratio above the range); there at every step: no fall at all.
+    assert ratios["mode at dt only"] > 2 * high and ratios["mode at every step"] < low / 1.5, ratios
+    assert ratios["jitter"] < low, ratios
+    assert np.isnan(stability.refinement_convergence(times[0], np.zeros(199, bool), kink))
+    with pytest.raises(ValueError, match="unknown synthetic case 'ramp'; allowed: moving kink"):
+        stability.synthetic_signal("ramp", times[0], steps[0], steps[0])
 
 
 def test_long_run_flags_keep_only_runs_of_the_asked_length():
