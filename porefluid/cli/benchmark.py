@@ -51,6 +51,7 @@ def _cmd_benchmark(args) -> int:
     print(f"  FiPy eq.solve, per step                 {numbers['fipy_eq_solve_step'] * ms:8.3f} ms "
           f"(reassembles and refactorises every step)")
     print(f"  a step costs                            {numbers['step_over_floor']:8.2f} floors")
+    print(f"  {_shares(numbers)}")
     print(f"  FiPy eq.solve per step / porefluid step {numbers['fipy_step_over_porefluid_step']:8.2f}")
     print(f"  peak resident memory                    {numbers['peak_memory_bytes'] / 2**20:8.1f} MiB")
     peer = numbers.get("py_pde", {"available": False})
@@ -76,6 +77,12 @@ def _cmd_benchmark(args) -> int:
 
 def _fmt(value: float, digits: int = 2) -> str:
     return "n/a" if value is None or (isinstance(value, float) and math.isnan(value)) else f"{value:.{digits}f}"
+
+
+def _shares(numbers) -> str:
+    """Where a run's time went, as shares of its time loop (wall clock)."""
+    shares = numbers["time_shares"]
+    return "the run's time is " + ", ".join(f"{value:.0%} {name}" for name, value in shares.items())
 
 
 def _suite(args) -> int:
@@ -112,6 +119,8 @@ def _suite(args) -> int:
         if r["peak_factor_bytes"] == r["peak_factor_bytes"]:  # not nan: the cut operator's factor cache
             print(f"  {r['label']}: cached factors at most {r['peak_factor_bytes'] / 2**20:.1f} MiB "
                   f"({r['linear_solver']}, numerics.linear_solver)")
+    for r in suite["rows"]:
+        print(f"  {r['label']}: {_shares(r)}")
     print(f"  FiPy eq.solve per step / porefluid step ({first['label']}): "
           f"{first['fipy_step_over_porefluid_step']:.2f}")
     if suite["growth"]:

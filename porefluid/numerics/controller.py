@@ -246,6 +246,7 @@ class Simulation:
             "n_factorizations": op.n_factorizations, "n_triangular_solves": op.n_solves,
             "assembly_time": op.assembly_time, "factorization_time": op.factorization_time,
             "solve_time": op.solve_time,
+            "geometry_time": problem.geometry_time, "closure_time": problem.closure_time,
             "max_cavitating_cells": int(arrays["cavitating_cells"].max()) if len(arrays["cavitating_cells"]) else 0,
             "shape_factor": problem.shape_factor, "n_cells": problem.grid.n_cells,
             "model_preset": scene.model.preset, "geometry": scene.model.geometry,

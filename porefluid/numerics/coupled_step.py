@@ -26,6 +26,7 @@ position) takes the closure's current diagonal.
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass, field
 
 import logging
@@ -208,6 +209,13 @@ class Source:
 
     def evaluate_active(self, pressure_active: np.ndarray):
         """:meth:`evaluate` from the pressure on the active cells alone (the source reads no other)."""
+        start = time.perf_counter()
+        try:
+            return self._evaluate_active(pressure_active)
+        finally:
+            self.problem.closure_time += time.perf_counter() - start
+
+    def _evaluate_active(self, pressure_active: np.ndarray):
         if not self.evolving:
             rate = -self.alpha * self.shear_rate * self.packing_excess
             return rate, np.zeros_like(rate), (rate / self.speed if self.speed else rate * 0.0), None

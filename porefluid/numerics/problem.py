@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 
@@ -78,6 +79,10 @@ class DiscreteProblem:
         self.bottom_depth = dom.depth
         self._geometries: dict[int, Geometry] = {}
         self._geometry_resolution = 1e-6 * num.cell_size
+        #: Where a step's time goes besides the solves and factorisations (the operator's counters), s:
+        #: the sphere's cover and zone (:meth:`geometry`), and the dilatancy closure (``Source``).
+        self.geometry_time = 0.0
+        self.closure_time = 0.0
 
     @property
     def operator(self):
@@ -93,7 +98,9 @@ class DiscreteProblem:
         key = round(penetration / self._geometry_resolution)
         cached = self._geometries.get(key)
         if cached is None:
+            start = time.perf_counter()
             cached = self._geometry(key * self._geometry_resolution)
+            self.geometry_time += time.perf_counter() - start
             self._geometries[key] = cached
             while len(self._geometries) > 6:
                 self._geometries.pop(next(iter(self._geometries)))

@@ -218,6 +218,11 @@ def measure(scenario, fipy_steps: int = 3, fipy: bool = True) -> dict:
     per_solve = d["solve_time"] / max(d["n_triangular_solves"], 1)
     shallow, deep, deep_steps = clock.split(0.5 * diameter)
     peak_memory = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024  # bytes (Linux reports KiB)
+    # Where the run's time went (wall clock, as the run's own counters), the samples taken out.
+    loop_time = d["wall_time"] - sampler.spent
+    parts = {"solves": d["solve_time"], "factorisations": d["factorization_time"],
+             "closure": d.get("closure_time", 0.0), "geometry": d.get("geometry_time", 0.0)}
+    parts["the rest"] = loop_time - sum(parts.values())
     return {
         "scenario": scenario.name,
         "model_preset": d["model_preset"],
@@ -254,6 +259,7 @@ def measure(scenario, fipy_steps: int = 3, fipy: bool = True) -> dict:
         "step_over_fastest": cpu_per_step / fastest[fastest_name],
         "fipy_step_over_porefluid_step": fipy_time / cpu_per_step,
         "peak_memory_bytes": peak_memory,
+        "time_shares": {name: value / loop_time if loop_time > 0 else math.nan for name, value in parts.items()},
         "py_pde": peer,
     }
 

@@ -10,7 +10,9 @@ FIGURES = {"scenario": "dense_water", "n_cells": 12544, "n_steps": 643, "run_wal
            "step_over_floor": 4.9, "fipy_step_over_porefluid_step": 10.2,
            "peak_memory_bytes": 305 * 2 ** 20, "linear_solver": "qdldl", "run_factorization_time": 0.238,
            "run_solve_time": 1.61,
-           "fast_solve_times": {"QDLDL, L D L^T": {"between_steps": 2.3e-3, "hot_loop": 0.89e-3}}}
+           "fast_solve_times": {"QDLDL, L D L^T": {"between_steps": 2.3e-3, "hot_loop": 0.89e-3}},
+           "time_shares": {"solves": 0.41, "factorisations": 0.15, "closure": 0.12, "geometry": 0.08,
+                           "the rest": 0.24}}
 
 
 def test_benchmark_prints_every_figure(monkeypatch, capsys):
@@ -29,7 +31,8 @@ def test_benchmark_prints_every_figure(monkeypatch, capsys):
                  "32.000 ms (14 in the run)", "49.000 ms", "4.90", "10.20", "305.0 MiB",
                  "the run's direct solver: qdldl (numerics.linear_solver), 17.000 ms a factorisation, 0.24 s of "
                  "factorisations and 1.61 s of solves in the run",
-                 "QDLDL, L D L^T: 2.300 ms a solve between the steps, 0.890 ms in a hot loop"):
+                 "QDLDL, L D L^T: 2.300 ms a solve between the steps, 0.890 ms in a hot loop",
+                 "the run's time is 41% solves, 15% factorisations, 12% closure, 8% geometry, 24% the rest"):
         assert line in printed, line
     assert "py-pde: not installed (pip install py-pde to compare with it)" in printed
 
@@ -92,3 +95,5 @@ def test_without_a_scenario_the_set_is_printed_side_by_side(monkeypatch, capsys)
                   "D/24 3690 cells 6.50 ms (30.50 floors)"):
         assert words in printed, words
     assert printed.count("cached factors") == 2  # the paper's disc keeps no lattice of factors
+    shares = "the run's time is 41% solves, 15% factorisations, 12% closure, 8% geometry, 24% the rest"
+    assert printed.count(shares) == 3
