@@ -549,7 +549,7 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
         # The last steps needed the closure in the factors: start there, try the lattice now and then.
         mode = "nearest"
     predicted = (pen_old + dt * (speed + dt * acceleration_now if coupled else scene.impact_speed)) / c1
-    if cut_in_use and problem.geometry(predicted).contact_radius < EXACT_CONTACT_CELLS * num.cell_size:
+    if cut_in_use and problem.contact_radius_at(predicted) < EXACT_CONTACT_CELLS * num.cell_size:
         # A contact a few cells wide changes too much between lattice positions to interpolate.
         mode = "exact"
     old = c2 * history.pressure - (c3 * history.previous_pressure if c3 else 0.0)

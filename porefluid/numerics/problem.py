@@ -106,6 +106,11 @@ class DiscreteProblem:
                 self._geometries.pop(next(iter(self._geometries)))
         return cached
 
+    def contact_radius_at(self, penetration: float) -> float:
+        """The contact radius :meth:`geometry` would give (at its penetration grid), without its cover and zone."""
+        rounded = round(penetration / self._geometry_resolution) * self._geometry_resolution
+        return float(contact_radius(rounded, self.scene.diameter))
+
     def _geometry(self, penetration: float) -> "Geometry":
         diameter = self.scene.diameter
         radius = 0.5 * diameter
