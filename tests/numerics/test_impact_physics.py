@@ -59,10 +59,11 @@ def test_dense_case_stops_within_5_ms_at_about_150_g(dense_default):
 def test_default_model_follows_the_paper_law_while_shallow(dense, dense_default):
     """delta/D < 0.15 throughout the dense case: the default model against the paper's law, same scene.
 
-    Measured at D/96: deceleration -2.5 %, stop time +7.1 %, penetration at the stop -6.7 %
-    (the issue asks 5 %: the default brakes earlier, by its inertial drag, ~13 % of the
-    force at first contact, and later less, as the sheared grains dilate towards phi_c; the
-    sphere's load in the closure's stress moved the stop time from +3.6 % to +7.1 %).
+    Measured at D/96 with the failure-zone kernel (2026-12-21): deceleration -0.1 %, stop time +1.9 %,
+    max penetration -6.3 %, the trajectories at most 6.5 % of the paper law's max penetration apart (the issue
+    asks 5 %: the default brakes earlier, by its inertial drag, ~13 % of the force at first contact;
+    the calibrated alpha leaves the nearby Fig. 3 condition, 25.2 mm at 2.5 m/s and dphi = 0.019, 5.4 %
+    shallow of the refined model the paper law follows).  Before that kernel: -2.5 %, +7.1 %, -6.7 %.
     """
     default, paper = dense_default.summary, dense.summary
     assert paper["max_penetration"] / 0.0252 < 0.15 and default["max_penetration"] / 0.0252 < 0.15
