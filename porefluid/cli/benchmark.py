@@ -82,7 +82,10 @@ def _fmt(value: float, digits: int = 2) -> str:
 def _shares(numbers) -> str:
     """Where a run's time went, as shares of its time loop (wall clock)."""
     shares = numbers["time_shares"]
-    return "the run's time is " + ", ".join(f"{value:.0%} {name}" for name, value in shares.items())
+    exact = numbers.get("n_exact_factorizations", 0)
+    return ("the run's time is " + ", ".join(f"{value:.0%} {name}" for name, value in shares.items())
+            + f"; {exact} of its {numbers['n_factorizations']} factorisations off the lattice (first contact, "
+              f"cavities)")
 
 
 def _suite(args) -> int:

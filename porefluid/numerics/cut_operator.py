@@ -179,6 +179,7 @@ class CutOperator:
         self.peak_factor_bytes = 0
         self._systems: OrderedDict[tuple, sparse.csr_matrix] = OrderedDict()
         self.n_factorizations = 0
+        self.n_exact_factorizations = 0  # of them, of an operator off the lattice (the first contact, cavities)
         self.n_solves = 0
         self.assembly_time = time.perf_counter() - start
         self.factorization_time = 0.0
@@ -312,6 +313,7 @@ class CutOperator:
                                                options={"SymmetricMode": True}), self._order, self._inverse)
             self.factorization_time += time.perf_counter() - start
             self.n_factorizations += 1
+            self.n_exact_factorizations += k[0] == "exact"
             self._factors[key] = lu
             while len(self._factors) > FACTOR_CACHE_SIZE:
                 self._retire(self._factors.popitem(last=False)[1])

@@ -247,6 +247,7 @@ def measure(scenario, fipy_steps: int = 3, fipy: bool = True) -> dict:
                                     "hot_loop": hot_fastest[name]} for name in hot_fastest},
         "factorization": factor_time,
         "n_factorizations": d["n_factorizations"],
+        "n_exact_factorizations": d.get("n_exact_factorizations", 0),
         "run_factorization_time": d["factorization_time"],
         "run_solve_time": d["solve_time"],
         "peak_factor_bytes": getattr(operator, "peak_factor_bytes", math.nan),

@@ -87,6 +87,11 @@ def test_lattice_positions_and_factor_cache(grid):
     assert cut.factor(cut.member(3), 1e5, np.ones(grid.n_cells), tag=1) is not first
     cut.drop_factors(cut.member(3))
     assert cut.factor(cut.member(3), 1e5) is not first
+    # The benchmark's count of factors off the lattice: the exact operators alone.
+    assert cut.n_exact_factorizations == 0
+    cut.factor(cut.exact(0.0035), 1e5)
+    cut.factor(cut.exact(0.0035), 1e5)  # cached: no new factorisation
+    assert (cut.n_exact_factorizations, cut.n_factorizations) == (1, 4)
 
 
 

@@ -38,6 +38,7 @@ def test_figures_describe_the_same_run(measured):
     assert m["n_steps"] == again.diagnostics["n_steps"]
     assert m["n_cells"] == again.grid.n_cells
     assert m["n_factorizations"] == again.diagnostics["n_factorizations"]
+    assert 0 <= m["n_exact_factorizations"] == again.diagnostics["n_exact_factorizations"] <= m["n_factorizations"]
     # The floor samples taken between the steps are not the run's time.
     assert 0 < m["sampling_time"] < m["run_wall_time"] and m["floor_samples"] == m["n_steps"] // 10
     np.testing.assert_allclose(m["time_per_step"], (m["run_wall_time"] - m["sampling_time"]) / m["n_steps"],
