@@ -52,6 +52,8 @@ MAX_REFRESHES = 8
 LINE_SEARCH_HALVINGS = 8
 #: Iterates the Anderson mixing remembers.
 ANDERSON_DEPTH = 3
+#: Whether the stiff modes try Anderson mixing of their full chord steps before the line search.
+STIFF_MIXING = True
 #: A contraction above this is too slow to estimate the remaining error from (the last correction must then
 #: itself be below the tolerance).
 ESTIMATE_CONTRACTION = 0.5
@@ -762,20 +764,42 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
             if carries_closure:
                 # Backtracking: the closure is steep where the grains lose contact, and a full
                 # Newton step can overshoot across it; accept the first step that lowers the residual.
-                # The stiff modes keep the plain chord step of porefluid 0.3.0 (no Anderson mixing, a linear
-                # predictor, the factor refreshed at the first iteration): with the lattice
-                # mode's mixing and predictor the iteration stalled where the grains lose contact
-                # (loose_water at D/24, t = 0.21 s).
+                # The stiff modes keep a linear predictor and refresh the factor at the first iteration: with
+                # the lattice mode's quadratic predictor and its mixing taken unconditionally, the iteration
+                # stalled where the grains lose contact (loose_water at D/24, t = 0.21 s, before the
+                # sphere's load was in the closure).  Their mixing is only a proposal, judged by the
+                # residual like any step.
                 state_norm = norm_of(state)
-                for _ in range(LINE_SEARCH_HALVINGS):
-                    trial = evaluate(u + length * step_u, [f + length * d for f, d in zip(fields, steps)])
-                    trial_norm = norm_of(trial)
-                    if trial_norm <= state_norm * (1.0 - 1e-4 * length) or trial_norm == 0.0:
-                        break
-                    length *= 0.5
-                u += length * step_u
-                fields = [f + length * d for f, d in zip(fields, steps)]
-                state = trial
+                mixed = None
+                if closure and STIFF_MIXING:
+                    # Anderson mixing of the full chord steps, tried first: the chord contracts linearly here
+                    # (by about 0.08 an iteration on loose_water), which mixing turns superlinear.  Kept only
+                    # if it lowers the residual as a full step must; otherwise the plain step and the line
+                    # search, and the mixing starts afresh.
+                    mixed_u, mixed_fields = mixer.mix(u + step_u, [f + d for f, d in zip(fields, steps)],
+                                                      corrections, step_u)
+                    if mixer.image_differences:
+                        trial = evaluate(mixed_u, mixed_fields)
+                        trial_norm = norm_of(trial)
+                        if trial_norm <= state_norm * (1.0 - 1e-4) or trial_norm == 0.0:
+                            mixed = mixed_u, mixed_fields
+                        else:
+                            mixer = AndersonMixer(ANDERSON_DEPTH)
+                if mixed is not None:
+                    u, fields = mixed
+                    state = trial
+                else:
+                    for _ in range(LINE_SEARCH_HALVINGS):
+                        trial = evaluate(u + length * step_u, [f + length * d for f, d in zip(fields, steps)])
+                        trial_norm = norm_of(trial)
+                        if trial_norm <= state_norm * (1.0 - 1e-4 * length) or trial_norm == 0.0:
+                            break
+                        length *= 0.5
+                    u += length * step_u
+                    fields = [f + length * d for f, d in zip(fields, steps)]
+                    state = trial
+                    if length < 1.0:
+                        mixer = AndersonMixer(ANDERSON_DEPTH)  # a shortened step is not the map's image
             else:
                 u += step_u
                 fields = [f + d for f, d in zip(fields, steps)]
@@ -835,6 +859,7 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
                 ops.refresh(stiffness)
                 refreshes += 1
                 response = None
+                mixer = AndersonMixer(ANDERSON_DEPTH)  # a new map: its old iterates say nothing of it
             previous_correction, previous_step_u, previous_length = correction, change_u, length
             if state is None:
                 state = evaluate(u, fields)

@@ -114,10 +114,27 @@ def test_the_stiff_mode_refactorises_rarely(loose_run):
     # A stiff step's factor carries the closure's diagonal at the step's start: measured 1.05 factorisations
     # a step (809 in 771) and 6.1 iterations.  With the diagonal kept from step to step until the iteration
     # slowed (commit d377d05): 1.15 and 10.0, almost every step refreshing later in its iteration.  Anderson
-    # mixing in the stiff mode (0.40 factorisations a step) stalled in the 300 ms loose run (coupled_step).
+    # mixing taken unconditionally in the stiff mode (0.40 factorisations a step) stalled in the 300 ms loose
+    # run (coupled_step); taken as a proposal the residual must accept, it is on: measured 2026-12-21, 896
+    # factorisations in 771 steps and 5.2 iterations a step (6.4 without it).
     assert d["n_factorizations"] < 1.2 * d["n_steps"]
-    assert d["coupling_evaluations"] < 7.5 * d["n_steps"]
+    assert d["coupling_evaluations"] < 6.0 * d["n_steps"]
     assert d["closure_refreshes"] <= d["n_factorizations"]
+
+
+@pytest.mark.slow
+def test_the_stiff_mode_mixing_saves_iterations_at_the_same_result(loose_run):
+    """The stiff steps' Anderson mixing of their full chord steps is a proposal judged by the residual: the
+    same steps and result as the plain chord with its line search, in fewer iterations and solves."""
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(cs, "STIFF_MIXING", False)
+        plain = run("loose_water.toml", LOOSE)
+    d, p = loose_run.diagnostics, plain.diagnostics
+    assert d["n_steps"] == p["n_steps"]
+    # Measured 2026-12-21: 3 982 iterations against 4 934, 4 902 solves against 5 856.
+    assert d["coupling_evaluations"] < 0.9 * p["coupling_evaluations"]
+    assert d["n_triangular_solves"] < 0.9 * p["n_triangular_solves"]
+    assert_same_summary(loose_run, plain, rtol=1e-6)  # measured: 3e-9
 
 
 @pytest.mark.slow
