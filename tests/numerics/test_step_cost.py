@@ -34,6 +34,15 @@ def assert_same_summary(a, b, rtol):
         np.testing.assert_allclose(a.summary.stop_time, b.summary.stop_time, rtol=rtol)
 
 
+def assert_cheaper_at_the_same_result(cheap, costly, fraction, rtol=1e-6):
+    """The same steps and summary in fewer iterations and solves (below ``fraction`` of the costly run's)."""
+    c, d = cheap.diagnostics, costly.diagnostics
+    assert c["n_steps"] == d["n_steps"]
+    assert c["coupling_evaluations"] < fraction * d["coupling_evaluations"]
+    assert c["n_triangular_solves"] < fraction * d["n_triangular_solves"]
+    assert_same_summary(cheap, costly, rtol=rtol)
+
+
 # --------------------------------------------------------------------------- the convergence test
 def test_the_remaining_error_of_a_geometric_iteration_is_exact():
     # x_k = x* + e0 theta^k: the change of iteration k is e0 theta^(k-1) (1 - theta), the distance left e0 theta^k.
@@ -59,13 +68,9 @@ def dense_runs():
 @pytest.mark.slow
 def test_the_error_estimate_stops_earlier_at_the_tolerances_error(dense_runs):
     default, plain = dense_runs
-    d, p = default.diagnostics, plain.diagnostics
-    assert d["n_steps"] == p["n_steps"]
-    # Measured: 2.27 iterations (5.1 solves) a step against 3.07 (6.3) with the plain test.
-    assert d["coupling_evaluations"] < 0.9 * p["coupling_evaluations"]
-    assert d["n_triangular_solves"] < 0.9 * p["n_triangular_solves"]
-    # The same motion as with the plain test, which stops a contraction later (measured: 1e-8 relative).
-    assert_same_summary(default, plain, rtol=1e-6)
+    # Measured: 2.27 iterations (5.1 solves) a step against 3.07 (6.3) with the plain test; the same motion as
+    # with the plain test, which stops a contraction later (measured: 1e-8 relative).
+    assert_cheaper_at_the_same_result(default, plain, 0.9)
 
 
 @pytest.mark.slow
@@ -76,13 +81,9 @@ def test_the_first_iteration_stop_saves_iterations_at_the_same_result():
     with pytest.MonkeyPatch.context() as patch:
         patch.setattr(cs, "FIRST_ITERATION_STOPS", 0)  # every step iterates at least twice, as before
         twice = run("dense_water.toml", DENSE)
-    d, t = default.diagnostics, twice.diagnostics
-    assert d["n_steps"] == t["n_steps"]
     # Measured at this D/32: 1 353 iterations against 1 413, 2 408 solves against 2 528 (at D/96, 1.95
-    # iterations a step against 2.25: `porefluid benchmark`).
-    assert d["coupling_evaluations"] < 0.98 * t["coupling_evaluations"]
-    assert d["n_triangular_solves"] < 0.98 * t["n_triangular_solves"]
-    assert_same_summary(default, twice, rtol=1e-6)  # measured: 4e-9
+    # iterations a step against 2.25: `porefluid benchmark`); the summaries 4e-9 apart.
+    assert_cheaper_at_the_same_result(default, twice, 0.98)
 
 
 def test_the_first_iteration_error_is_the_contraction_s_estimate_with_its_margin():
@@ -129,12 +130,8 @@ def test_the_stiff_mode_mixing_saves_iterations_at_the_same_result(loose_run):
     with pytest.MonkeyPatch.context() as patch:
         patch.setattr(cs, "STIFF_MIXING", False)
         plain = run("loose_water.toml", LOOSE)
-    d, p = loose_run.diagnostics, plain.diagnostics
-    assert d["n_steps"] == p["n_steps"]
-    # Measured 2026-12-21: 3 982 iterations against 4 934, 4 902 solves against 5 856.
-    assert d["coupling_evaluations"] < 0.9 * p["coupling_evaluations"]
-    assert d["n_triangular_solves"] < 0.9 * p["n_triangular_solves"]
-    assert_same_summary(loose_run, plain, rtol=1e-6)  # measured: 3e-9
+    # Measured 2026-12-21: 3 982 iterations against 4 934, 4 902 solves against 5 856; the summaries 3e-9 apart.
+    assert_cheaper_at_the_same_result(loose_run, plain, 0.9)
 
 
 @pytest.mark.slow
