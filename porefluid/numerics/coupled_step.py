@@ -773,9 +773,9 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
                 mixed = None
                 if closure and STIFF_MIXING:
                     # Anderson mixing of the full chord steps, tried first: the chord contracts linearly here
-                    # (by about 0.08 an iteration on loose_water), which mixing turns superlinear.  Kept only
-                    # if it lowers the residual as a full step must; otherwise the plain step and the line
-                    # search, and the mixing starts afresh.
+                    # (by about 0.08 an iteration on loose_water; mixed, about twice as fast).  Kept only if it
+                    # lowers the residual as a full step must; otherwise the plain step and the line search,
+                    # and the mixing starts afresh.
                     mixed_u, mixed_fields = mixer.mix(u + step_u, [f + d for f, d in zip(fields, steps)],
                                                       corrections, step_u)
                     if mixer.image_differences:
