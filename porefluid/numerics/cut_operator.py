@@ -297,6 +297,9 @@ class CutOperator:
         key = (k, storage_weight, tag)
         lu = self._factors.get(key)
         if lu is None:
+            # The sphere's cover first: its geometry is timed as such (DiscreteProblem.geometry_time), not as
+            # part of the factorisation, so that the benchmark's shares do not count it twice.
+            self._open_parts(k)
             start = time.perf_counter()
             matrix = self.matrix(k, storage_weight, extra_diagonal)
             if self.linear_solver == "qdldl":

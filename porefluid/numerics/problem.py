@@ -95,7 +95,7 @@ class DiscreteProblem:
         Penetrations are taken on a grid of 1e-6 core cells: the trial speeds of
         one step move the sphere by less, and the geometry by a relative 1e-6.
         """
-        key = round(penetration / self._geometry_resolution)
+        key = self._geometry_key(penetration)
         cached = self._geometries.get(key)
         if cached is None:
             start = time.perf_counter()
@@ -106,10 +106,13 @@ class DiscreteProblem:
                 self._geometries.pop(next(iter(self._geometries)))
         return cached
 
+    def _geometry_key(self, penetration: float) -> int:
+        """The penetration's index on the grid of 1e-6 core cells :meth:`geometry` computes at."""
+        return round(penetration / self._geometry_resolution)
+
     def contact_radius_at(self, penetration: float) -> float:
         """The contact radius :meth:`geometry` would give (at its penetration grid), without its cover and zone."""
-        rounded = round(penetration / self._geometry_resolution) * self._geometry_resolution
-        return float(contact_radius(rounded, self.scene.diameter))
+        return float(contact_radius(self._geometry_key(penetration) * self._geometry_resolution, self.scene.diameter))
 
     def _geometry(self, penetration: float) -> "Geometry":
         diameter = self.scene.diameter
