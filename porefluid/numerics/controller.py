@@ -220,6 +220,21 @@ class Simulation:
                        "n_distinct_time_steps": len(steps_used)}
         return self._result(trajectory, probes, snapshots, extremes, stop_time, diagnostics)
 
+    def _path_warnings(self, arrays) -> tuple[str, ...]:
+        """A warning, logged, if the sphere's tip went deeper than the path cells were planned for."""
+        num = self.scene.numerics
+        if num.path_cell_size is None or num.path_depth is None or not len(arrays["penetration"]):
+            return ()
+        planned = num.path_depth - num.core_size
+        deepest = float(arrays["penetration"].max())
+        if deepest <= planned:
+            return ()
+        warning = (f"the sphere's tip reached {deepest:.4g} m, below the {planned:.4g} m its path cells were "
+                   f"planned for (numerics.path_depth = {num.path_depth:.4g} m less the core): set "
+                   f"numerics.path_depth to at least {deepest + num.core_size:.4g} m")
+        logger.warning("%s: %s", self.scene.name, warning)
+        return (warning,)
+
     def _result(self, trajectory, probes, snapshots, extremes, stop_time, diagnostics) -> SimulationResult:
         scene, problem = self.scene, self.problem
         arrays = trajectory.arrays()
@@ -256,7 +271,7 @@ class Simulation:
             "linear_solver": scene.numerics.linear_solver if problem.cut is not None else "superlu",
             "time_order": scene.numerics.time_order,
             # Doubts about the result itself (porefluid.scenario.feasibility.validity_warnings), kept with it.
-            "validity_warnings": " | ".join(self.feasibility.warnings)})
+            "validity_warnings": " | ".join(self.feasibility.warnings + self._path_warnings(arrays))})
         logger.info("%s: %s after %d steps, %.3g s wall", scene.name, diagnostics["stop_reason"],
                     diagnostics["n_steps"], diagnostics["wall_time"])
         shape = (len(snapshots.times), problem.grid.n_z, problem.grid.n_r)

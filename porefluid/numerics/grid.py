@@ -20,13 +20,15 @@ import fipy  # noqa: E402
 
 
 def graded_spacing(length: float, cell_size: float, core_size: float, growth_factor: float,
-                   max_cell_size: float | None = None) -> np.ndarray:
+                   max_cell_size: float | None = None, capped_length: float | None = None) -> np.ndarray:
     """Cell sizes covering [0, length]: uniform ``cell_size`` up to ``core_size``, then growing.
 
     The core holds a whole number of cells (so a face sits exactly at
     ``core_size``); outside it each cell is ``growth_factor`` times the
-    previous one, up to ``max_cell_size`` when given; the last cell (or two,
-    under the cap) is adjusted so the sizes add up to ``length``.
+    previous one, up to ``max_cell_size`` when given for the cells that start
+    within ``capped_length`` (all of them when it is None); beyond it they grow
+    again.  The last cell (or two, under the cap) is adjusted so the sizes add
+    up to ``length``.
     """
     n_core = max(1, int(round(core_size / cell_size)))
     core = np.full(n_core, core_size / n_core)
@@ -34,9 +36,10 @@ def graded_spacing(length: float, cell_size: float, core_size: float, growth_fac
     remaining = length - core_size
     h = core[-1]
     while remaining > 1e-12 * length:
-        h = h * growth_factor if max_cell_size is None else min(h * growth_factor, max(max_cell_size, h))
+        capped = max_cell_size is not None and (capped_length is None or length - remaining < capped_length)
+        h = min(h * growth_factor, max(max_cell_size, h)) if capped else h * growth_factor
         if h >= remaining or remaining - h < 0.5 * h * growth_factor:
-            if max_cell_size is not None and remaining > max(max_cell_size, core[-1]):
+            if capped and remaining > max(max_cell_size, core[-1]):
                 # The cap holds for the last cells too: split the remainder in two.
                 sizes.extend([0.5 * remaining, 0.5 * remaining])
             else:
@@ -134,14 +137,17 @@ def _bracket(centres: np.ndarray, x: float) -> tuple[int, float]:
 
 
 def build_grid(radius: float, depth: float, cell_size: float, core_size: float,
-               growth_factor: float, path_cell_size: float | None = None) -> AxisymmetricGrid:
+               growth_factor: float, path_cell_size: float | None = None,
+               path_depth: float | None = None) -> AxisymmetricGrid:
     """A graded cylindrical grid, fine (``cell_size``) in the core r, -z < ``core_size``.
 
     Below the core the vertical cells grow to ``path_cell_size`` at most (when
-    given), so the path of a sinking sphere stays resolved down to the bottom.
+    given) down to ``path_depth`` (the bottom when None), so the path of a
+    sinking sphere stays resolved as deep as it can go.
     """
     dr = graded_spacing(radius, cell_size, min(core_size, radius), growth_factor)
-    dz_from_surface = graded_spacing(depth, cell_size, min(core_size, depth), growth_factor, path_cell_size)
+    dz_from_surface = graded_spacing(depth, cell_size, min(core_size, depth), growth_factor, path_cell_size,
+                                     path_depth)
     dz = dz_from_surface[::-1]  # FiPy's y runs upward, from the bottom z = -H to the surface
     mesh = fipy.CylindricalGrid2D(dx=dr, dy=dz, origin=((0.0,), (-depth,)))
     r_faces = np.concatenate([[0.0], np.cumsum(dr)])

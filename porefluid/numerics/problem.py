@@ -40,7 +40,7 @@ class DiscreteProblem:
         dom = sc.domain
         self.model = model
         self.grid: AxisymmetricGrid = build_grid(dom.radius, dom.depth, num.cell_size, num.core_size,
-                                                 num.growth_factor, num.path_cell_size)
+                                                 num.growth_factor, num.path_cell_size, num.path_depth)
         self.moving_sphere = model.moving_sphere
         #: The packing evolves towards a phi_eq that depends on the pore pressure.
         self.pressure_dependent_source = model.packing_evolution and model.dilatancy_law == "viscous_number"

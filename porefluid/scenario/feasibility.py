@@ -88,7 +88,7 @@ def default_memory_limit() -> float:
 
 
 def _graded_count(length: float, cell_size: float, core_size: float, growth_factor: float,
-                  max_cell_size: float | None = None) -> int:
+                  max_cell_size: float | None = None, capped_length: float | None = None) -> int:
     """Number of cells :func:`porefluid.numerics.grid.graded_spacing` puts on [0, length] (same rule, no arrays)."""
     core_size = min(core_size, length)
     n_core = max(1, int(round(core_size / cell_size)))
@@ -96,10 +96,11 @@ def _graded_count(length: float, cell_size: float, core_size: float, growth_fact
     remaining = length - core_size
     h = core_size / n_core
     while remaining > 1e-12 * length:
-        h = h * growth_factor if max_cell_size is None else min(h * growth_factor, max(max_cell_size, h))
+        capped = max_cell_size is not None and (capped_length is None or length - remaining < capped_length)
+        h = min(h * growth_factor, max(max_cell_size, h)) if capped else h * growth_factor
         count += 1
         if h >= remaining or remaining - h < 0.5 * h * growth_factor:
-            if max_cell_size is not None and remaining > max(max_cell_size, core_size / n_core):
+            if capped and remaining > max(max_cell_size, core_size / n_core):
                 count += 1  # the cap holds for the last cells too: the remainder is split in two
             break
         remaining -= h
@@ -125,7 +126,7 @@ def estimate(scenario: Scenario | Scene, memory_limit: float | None = None) -> F
     imp, num, dom = scenario.impactor, scenario.numerics, scenario.domain
     cell, core = resolved.cell_size, resolved.core_size
     n_r = _graded_count(dom.radius, cell, core, num.growth_factor)
-    n_z = _graded_count(dom.depth, cell, core, num.growth_factor, resolved.path_cell_size)
+    n_z = _graded_count(dom.depth, cell, core, num.growth_factor, resolved.path_cell_size, resolved.path_depth)
     n_cells = n_r * n_z
     end_time = resolved.end_time
     dt_max = resolved.max_time_step

@@ -13,7 +13,7 @@ import math
 from dataclasses import dataclass
 
 from ..extras import MissingExtraError, fastest_linear_solver
-from ..physics.constants import WATER_VAPOUR_PRESSURE
+from ..physics.constants import STANDARD_GRAVITY, WATER_VAPOUR_PRESSURE
 from ..physics.contact import bearing_capacity_factor, dilatant_friction_angle
 from ..physics.materials import Medium, carman_kozeny_permeability, gas_compressibility
 from ..physics.numbers import SceneNumbers, scene_numbers
@@ -90,6 +90,7 @@ class ResolvedNumerics:
     core_size: float              # m
     growth_factor: float
     path_cell_size: float | None  # m, largest vertical cell below the core (None: unbounded)
+    path_depth: float | None      # m, depth down to which path_cell_size holds (None: the bottom)
     sphere_lattice: float         # lattice of sphere positions, in core cells
     closure_tolerance: float
     max_closure_iterations: int
@@ -194,6 +195,24 @@ def _end_time(scenario: Scenario, numbers: SceneNumbers) -> float:
     return 2.0 * numbers.impact_time
 
 
+def _path_depth(scenario: Scenario, end_time: float) -> float | None:
+    """numerics.path_depth, or the deepest the sphere's tip can reach by the end time plus the core size.
+
+    The bed's force resists the sphere's motion, so its tip reaches at most V t + g t^2 / 2 by time t
+    (free fall from the impact speed); the core's depth below that holds the sphere's zone as the
+    core holds it at the surface.  A scene that stops near the surface (the dense ones) so needs
+    no path cells below the core.  The run warns if the tip ever passes the bound
+    (:class:`porefluid.numerics.controller.Simulation`).  None: the whole bed.
+    """
+    if scenario.numerics.path_depth is not None:
+        return scenario.numerics.path_depth
+    speed = scenario.impactor.speed
+    reach = speed * end_time if scenario.impactor.motion == "constant_speed" else \
+        speed * end_time + 0.5 * STANDARD_GRAVITY * end_time ** 2
+    depth = reach + core_size_of(scenario.numerics, scenario.impactor.diameter)
+    return depth if depth < scenario.domain.depth else None
+
+
 def _max_time_step(scenario: Scenario, numbers: SceneNumbers) -> float:
     """numerics.time_step, or the scene's time scale / 200."""
     if scenario.numerics.time_step is not None:
@@ -218,15 +237,17 @@ def resolve(scenario: Scenario) -> Scene:
     coupled = imp.motion == "coupled"
     numbers = scene_numbers(medium, imp.diameter, imp.speed, imp.density, coupled, scenario.grains.diameter)
     pressure_form, reason = pressure_model_of(num, numbers.compressibility_number)
+    end_time = _end_time(scenario, numbers)
     numerics = ResolvedNumerics(
         cell_size=cell_size_of(num, imp.diameter), core_size=core_size_of(num, imp.diameter),
         growth_factor=num.growth_factor,
         path_cell_size=(num.path_cell_size if num.path_cell_size is not None else
                         imp.diameter / DEFAULT_PATH_CELLS_PER_DIAMETER if model.moving_sphere else None),
+        path_depth=_path_depth(scenario, end_time),
         sphere_lattice=num.sphere_lattice, closure_tolerance=num.closure_tolerance,
         max_closure_iterations=num.max_closure_iterations, max_time_step=_max_time_step(scenario, numbers),
         initial_time_step_fraction=num.initial_time_step_fraction, ramp_fraction=num.ramp_fraction,
-        time_order=num.time_order, end_time=_end_time(scenario, numbers),
+        time_order=num.time_order, end_time=end_time,
         pressure_model=pressure_form, pressure_model_reason=reason, linear_solver=_linear_solver(scenario),
         coupling_tolerance=num.coupling_tolerance, max_coupling_iterations=num.max_coupling_iterations,
         max_steps=num.max_steps,

@@ -235,6 +235,9 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "path_cell_size": Key(float, OPTIONAL, "m", 1e-7, 1.0,
                               doc="largest vertical cell below the core, so a sinking sphere stays resolved to the "
                                   "bottom (default D/32 with the moving sphere, unbounded with the flat punch)"),
+        "path_depth": Key(float, OPTIONAL, "m", 1e-6, 100.0,
+                          doc="depth down to which path_cell_size holds (default: the deepest the sphere's tip can "
+                              "reach by the end time, V t_end + g t_end^2/2, plus the core size)"),
         "sphere_lattice": Key(float, 0.5, "", 0.01, 4.0,
                               doc="moving sphere: the operator is factorised for positions on a lattice of this "
                                   "many core cells and interpolated linearly between neighbouring positions"),

@@ -85,6 +85,31 @@ def test_the_default_model_factorises_per_lattice_position():
     assert d["rejected_steps"] == 0
 
 
+def test_dense_scenes_refine_the_path_only_as_deep_as_the_sphere_can_go(dense):
+    """The path cells reach the tip's free-fall bound V t + g t^2/2 plus the core; the tip stays above the bound."""
+    scene, D = dense.scene, 0.0252
+    t_end = scene.numerics.end_time
+    bound = 2.35 * t_end + 0.5 * 9.81 * t_end ** 2
+    assert scene.numerics.path_depth == pytest.approx(bound + 0.75 * D, rel=1e-12)
+    assert dense.trajectory["penetration"].max() < bound
+    assert "path" not in dense.diagnostics["validity_warnings"]  # (the coarse grid's own warning is there)
+
+
+def test_a_tip_below_its_planned_path_is_warned_of(caplog):
+    """A path depth too shallow for the run (set by hand here) is recorded with the result and logged."""
+    core = 0.75 * 0.0252
+    with caplog.at_level(logging.WARNING, logger="porefluid.numerics.controller"):
+        result = run_scenario(load_scenario(SCENARIOS / "dense_water.toml",
+                                            COARSE + [f"numerics.path_depth={core + 0.001!r}"]))
+    assert result.summary["max_penetration"] > 0.002
+    warning = result.diagnostics["validity_warnings"].split(" | ")[-1]
+    deepest = result.trajectory["penetration"].max()
+    assert warning == (f"the sphere's tip reached {deepest:.4g} m, below the 0.001 m its path cells were planned "
+                       f"for (numerics.path_depth = {core + 0.001:.4g} m less the core): set numerics.path_depth to "
+                       f"at least {deepest + core:.4g} m")
+    assert warning in caplog.text
+
+
 def test_max_steps_stops_the_loop(caplog):
     """numerics.max_steps is a hard cap even when the feasibility estimate under-counted the steps."""
     simulation = Simulation(load_scenario(SCENARIOS / "dense_water.toml", COARSE))

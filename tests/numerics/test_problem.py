@@ -48,12 +48,18 @@ def test_the_grid_and_operator_follow_the_scene(dense, paper):
 
 
 def test_a_sinking_sphere_stays_resolved_to_the_bottom():
-    """Default: below the core, vertical cells of at most D/32 down to the bottom; the paper's grid grows freely."""
+    """Default: below the core, vertical cells of at most D/32 as deep as the sphere can go (here the bottom,
+    in a run long enough to reach it); the dense scene's path stops above; the paper's grid grows freely."""
     fine = ["numerics.cell_size=0.0004"]
+    long = problem_of(*fine, "output.end_time=0.05").grid
     default, paper = problem_of(*fine).grid, problem_of(*fine, 'model.preset="paper"').grid
-    assert np.diff(default.z_faces).max() <= D / 32 * (1 + 1e-12)
+    assert np.diff(long.z_faces).max() <= D / 32 * (1 + 1e-12)
     assert np.diff(paper.z_faces).max() > 4 * D / 32
-    assert default.n_z > paper.n_z and default.n_r == paper.n_r
+    # The dense scene's tip can reach 10.4 mm by its end time: D/32 cells down to 29.3 mm, growing below.
+    sizes = np.diff(default.z_faces)[::-1]  # from the surface down
+    from_surface = np.concatenate([[0.0], np.cumsum(sizes)[:-1]])
+    assert sizes[from_surface < 0.0293].max() <= D / 32 * (1 + 1e-12) < sizes.max()
+    assert long.n_z > default.n_z > paper.n_z and long.n_r == default.n_r == paper.n_r
 
 
 def test_the_contact_law_of_each_preset(dense, paper):

@@ -28,7 +28,8 @@ GROUPS = {
 
 @pytest.fixture(scope="module")
 def loose_file(tmp_path_factory):
-    scenario = load_scenario(SCENARIOS / "loose_water.toml", LOOSE_QUICK)
+    # A bed wider than deep: r and z have different lengths, so a swapped dimension would show.
+    scenario = load_scenario(SCENARIOS / "loose_water.toml", LOOSE_QUICK + ["domain.radius=0.12"])
     result = Simulation(scenario).run()
     assert result.grid.n_z != result.grid.n_r
     return write_result(tmp_path_factory.mktemp("nc") / "loose.h5", result), result

@@ -47,8 +47,14 @@ def test_shipped_scenes_are_feasible(scenario_dir):
         D = scenario.impactor.diameter
         cell = num.cell_size if num.cell_size is not None else D / 96
         core = num.core_size if num.core_size is not None else 0.75 * D
-        # The default model keeps vertical cells of at most D/32 down to the bottom (the sinking sphere's path).
-        grid = build_grid(scenario.domain.radius, scenario.domain.depth, cell, core, num.growth_factor, D / 32)
+        # The default model keeps vertical cells of at most D/32 along the sinking sphere's path: down to the
+        # deepest its tip can reach by the end time plus the core, or the bottom.
+        scene = resolve(scenario)
+        t_end, V = scene.numerics.end_time, scenario.impactor.speed
+        path_depth = V * t_end + 0.5 * 9.81 * t_end ** 2 + core
+        assert scene.numerics.path_depth == (path_depth if path_depth < scenario.domain.depth else None), path.name
+        grid = build_grid(scenario.domain.radius, scenario.domain.depth, cell, core, num.growth_factor, D / 32,
+                          scene.numerics.path_depth)
         assert (e.n_r, e.n_z) == (grid.n_r, grid.n_z), path.name
         # At least the end time over the largest step, plus a ramp of a few dozen steps.
         assert e.end_time / e.max_time_step <= e.estimated_steps <= e.end_time / e.max_time_step + 30, path.name
@@ -59,8 +65,14 @@ def test_cell_count_matches_the_grid(dense):
         scene = dense.with_values(numerics={"cell_size": cell, "growth_factor": 1.15})
         D = scene.impactor.diameter
         e = estimate(scene)
-        grid = build_grid(scene.domain.radius, scene.domain.depth, cell, 0.75 * D, 1.15, D / 32)
+        grid = build_grid(scene.domain.radius, scene.domain.depth, cell, 0.75 * D, 1.15, D / 32,
+                          resolve(scene).numerics.path_depth)
         assert (e.n_r, e.n_z, e.n_cells) == (grid.n_r, grid.n_z, grid.n_cells)
+        # A longer run reaches the bottom: path cells all the way down.
+        deep = scene.with_values(output={"end_time": 0.05})
+        grid = build_grid(scene.domain.radius, scene.domain.depth, cell, 0.75 * D, 1.15, D / 32)
+        assert resolve(deep).numerics.path_depth is None
+        assert (estimate(deep).n_r, estimate(deep).n_z) == (grid.n_r, grid.n_z) and grid.n_z > e.n_z
         # The paper's flat punch has no path cells.
         paper = estimate(scene.with_values(model={"preset": "paper"}))
         grid = build_grid(scene.domain.radius, scene.domain.depth, cell, 0.75 * D, 1.15)
@@ -96,9 +108,10 @@ def test_memory_limit_names_cell_size(dense):
     error = _reason(dense, memory_limit=2 ** 20)
     assert error.key == "numerics.cell_size"
     assert "GiB" in str(error) and "LU factors" in str(error)
-    # The estimate of the default grid: 112 x 174 = 19.5k cells (path cells below the core), a few hundred MiB.
+    # The estimate of the default grid: 112 x 117 = 13.1k cells (path cells down to 2.9 cm, where the tip
+    # could be at the end time, 1.0 cm, plus the core), a few hundred MiB.
     e = estimate(dense)
-    assert e.n_cells == 112 * 174
+    assert e.n_cells == 112 * 117
     assert 2 ** 27 < e.estimated_memory < 2 ** 30
 
 
