@@ -233,8 +233,9 @@ SCHEMA: dict[str, dict[str, Key]] = {
                          doc="extent of the uniform core in r and -z (default 0.75 D, which holds a = D/2)"),
         "growth_factor": Key(float, 1.08, "", 1.0, 1.5, doc="ratio of neighbouring cell sizes outside the core"),
         "path_cell_size": Key(float, OPTIONAL, "m", 1e-7, 1.0,
-                              doc="largest vertical cell below the core, so a sinking sphere stays resolved to the "
-                                  "bottom (default D/32 with the moving sphere, unbounded with the flat punch)"),
+                              doc="largest vertical cell below the core down to path_depth, so a sinking sphere stays "
+                                  "resolved as deep as it can go (default D/32 with the moving sphere, unbounded with "
+                                  "the flat punch)"),
         "path_depth": Key(float, OPTIONAL, "m", 1e-6, 100.0,
                           doc="depth down to which path_cell_size holds (default: the deepest the sphere's tip can "
                               "reach by the end time, V t_end + g t_end^2/2, plus the core size)"),
