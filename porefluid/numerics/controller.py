@@ -227,7 +227,7 @@ class Simulation:
             return ()
         planned = num.path_depth - num.core_size
         deepest = float(arrays["penetration"].max())
-        if deepest <= planned:
+        if deepest <= planned * (1.0 + 1e-9):  # a prescribed speed ends exactly there, to round-off
             return ()
         warning = (f"the sphere's tip reached {deepest:.4g} m, below the {planned:.4g} m its path cells were "
                    f"planned for (numerics.path_depth = {num.path_depth:.4g} m less the core): set "

@@ -110,6 +110,15 @@ def test_a_tip_below_its_planned_path_is_warned_of(caplog):
     assert warning in caplog.text
 
 
+def test_a_prescribed_speed_ends_on_its_bound_without_a_warning():
+    """At constant speed the tip reaches V t_end exactly (to round-off): the path's bound, not past it."""
+    result = run_scenario(load_scenario(SCENARIOS / "dense_water.toml", COARSE + [
+        'impactor.motion="constant_speed"', "output.end_time=0.0005"]))
+    num = result.scene.numerics
+    np.testing.assert_allclose(result.trajectory["penetration"][-1], num.path_depth - num.core_size, rtol=1e-12)
+    assert "path" not in result.diagnostics["validity_warnings"]
+
+
 def test_max_steps_stops_the_loop(caplog):
     """numerics.max_steps is a hard cap even when the feasibility estimate under-counted the steps."""
     simulation = Simulation(load_scenario(SCENARIOS / "dense_water.toml", COARSE))
