@@ -18,7 +18,7 @@ def add_command(subparsers, name: str) -> None:
     p.add_argument("--growth", type=int, nargs="*", default=None, metavar="CELLS_PER_D",
                    help="cells per diameter of the growth fit (default 24 48 96; none: no fit)")
     p.add_argument("--sweep-scenes", type=int, default=None, metavar="N",
-                   help="equal dense_water scenes (D/48) of the sweep timed on 1 worker and on 2 "
+                   help="equal dense_water scenes (D/96) of the sweep timed on 1 worker and on 2 "
                         "(default 4; 0: not timed)")
     p.set_defaults(handler=_cmd_benchmark)
 

@@ -345,8 +345,11 @@ def measure_suite(scenario_folder, cases=SUITE, growth_cells=GROWTH_CELLS, extra
             "load_average": os.getloadavg()[0]}
 
 
-#: The sweep of :func:`sweep_speedup`: equal dense_water scenes at D/48 (a few seconds each).
-SWEEP_SCENES, SWEEP_CELLS_PER_DIAMETER = 4, 48
+#: The sweep of :func:`sweep_speedup`: equal dense_water scenes at the default D/96 (about 6 s each).  At
+#: D/48 a scene takes 2 s since its path cells stop above 3 cm (2026-12-22), as long as a worker's start-up
+#: (a spawned interpreter importing FiPy), so the figure measured the start-up more than the sweep; the
+#: sweeps users run are at D/63-D/96 (scenarios/sweeps).
+SWEEP_SCENES, SWEEP_CELLS_PER_DIAMETER = 4, 96
 
 
 def sweep_speedup(scenario, n_scenes: int = SWEEP_SCENES, workers: int = 2) -> dict:

@@ -86,9 +86,9 @@ def test_without_a_scenario_the_set_is_printed_side_by_side(monkeypatch, capsys)
     monkeypatch.setattr(benchmark, "sweep_speedup", fake_sweep)
     assert main(["benchmark", "--scenarios", str(SCENARIOS), "--growth", "24", "48"]) == 0
     printed = capsys.readouterr().out
-    assert seen.pop("sweep") == (0.0252 / 48, 4, 2)
+    assert seen.pop("sweep") == (0.0252 / 96, 4, 2)
     assert seen == {"folder": str(SCENARIOS), "growth": (24, 48), "sets": []}
-    assert ("sweep of 4 equal dense_water scenes at D/48: 30.0 s on 1 worker, 16.0 s on 2: -j 2 is 1.88x -j 1"
+    assert ("sweep of 4 equal dense_water scenes at D/96: 30.0 s on 1 worker, 16.0 s on 2: -j 2 is 1.88x -j 1"
             in printed)
     for words in ("dense_water, default model", "loose_water (sinks)", "dense_water, paper preset", "6.12",
                   "1729 steps deeper than D/2 (to 1.67 D), each 0.44 x a step above D/2",
