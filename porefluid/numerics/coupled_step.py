@@ -635,17 +635,19 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
                 return stiffness
             return pin if stiffness is None else stiffness + pin
 
-        def newton_residual(u_trial: float, fields_trial, geometry: Geometry):
+        def newton_residual(u_trial: float, surface_fields, geometry: Geometry, whole_fields):
             # Newton's law reads the pressure on the sphere's surface only: it is formed there alone, at
             # the trial penetration's weights, and held at the fluid's cavitation bound (which cells the
             # bound holds is settled between the passes of the active-set iteration, below).
+            # ``surface_fields``: the members' fields on surface_cells(geometry); ``whole_fields()`` gives
+            # them on the grid, for the error that names the worst cell.
             pen = (pen_old + dt * u_trial) / c1
             cells = surface_cells(problem, geometry)
-            p = sum(w * f[cells] for w, f in zip(ops.weights(pen), fields_trial))
+            p = sum(w * f for w, f in zip(ops.weights(pen), surface_fields))
             bound = problem.minimum_pressure[cells]
             if np.any(p < bound):
                 if problem.model.cavitation == "error":
-                    full = sum(w * f for w, f in zip(ops.weights(pen), fields_trial))
+                    full = sum(w * f for w, f in zip(ops.weights(pen), whole_fields()))
                     clip_to_bound(problem, full)  # raises, with the worst cell (unless only off the surface)
                 p = np.maximum(p, bound)
             contact, force, effective, share = contact_state(problem, geometry, p, on_surface=True)
@@ -753,11 +755,15 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
             if coupled:
                 # Newton's law along the pressure's response, R_U(u + s, P + s dP/dU) = 0; its slope by a
                 # difference (the cover is taken at u: it moves by dt epsilon / c1, far below a cell).
-                moved = [f + c for f, c in zip(fields, corrections)]
-                r0 = newton_residual(u, moved, geometry)
+                # On the surface cells alone (what the law reads): the same sums, element by element, as on
+                # the whole grid, without two passes over it an iteration.
+                cells = surface_cells(problem, geometry)
+                moved = [f[cells] + c[cells] for f, c in zip(fields, corrections)]
+                r0 = newton_residual(u, moved, geometry, lambda: [f + c for f, c in zip(fields, corrections)])
                 epsilon = max(1e-7 * scene.impact_speed, 1e-12)
-                perturbed = [f + epsilon * g for f, g in zip(moved, response)]
-                slope = (newton_residual(u + epsilon, perturbed, geometry) - r0) / epsilon
+                perturbed = [m + epsilon * g[cells] for m, g in zip(moved, response)]
+                slope = (newton_residual(u + epsilon, perturbed, geometry, lambda: [
+                    f + c + epsilon * g for f, c, g in zip(fields, corrections, response)]) - r0) / epsilon
                 step_u = -r0 / slope if slope != 0.0 else 0.0
             steps = [c + step_u * g for c, g in zip(corrections, response)] if coupled else corrections
             length = 1.0
