@@ -198,11 +198,13 @@ def _end_time(scenario: Scenario, numbers: SceneNumbers) -> float:
 def _path_depth(scenario: Scenario, end_time: float) -> float | None:
     """numerics.path_depth, or the deepest the sphere's tip can reach by the end time plus the core size.
 
-    The bed's force resists the sphere's motion, so its tip reaches at most V t + g t^2 / 2 by time t
-    (free fall from the impact speed); the core's depth below that holds the sphere's zone as the
-    core holds it at the surface.  A scene that stops near the surface (the dense ones) so needs
-    no path cells below the core.  The run warns if the tip ever passes the bound
-    (:class:`porefluid.numerics.controller.Simulation`).  None: the whole bed.
+    The bed's force resists the sphere's motion (:meth:`porefluid.physics.contact.ContactLaw.force`), so
+    its tip reaches at most V t + g t^2 / 2 by time t (free fall from the impact speed; V t exactly at a
+    prescribed speed); the core's depth below that holds the sphere's zone as the core holds it at the
+    surface.  A dense scene, stopped by its end time, so has path cells a few centimetres deep
+    (dense_water: to 29 mm, where its bed is 95 mm deep); a scene that can sink keeps them to the bottom.
+    The run warns if the tip ever passes the bound (:class:`porefluid.numerics.controller.Simulation`).
+    None: the whole bed.
     """
     if scenario.numerics.path_depth is not None:
         return scenario.numerics.path_depth
