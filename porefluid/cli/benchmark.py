@@ -20,6 +20,8 @@ def add_command(subparsers, name: str) -> None:
     p.add_argument("--sweep-scenes", type=int, default=None, metavar="N",
                    help="equal dense_water scenes (D/96) of the sweep timed on 1 worker and on 2 "
                         "(default 4; 0: not timed)")
+    p.add_argument("--no-whole-run", action="store_true",
+                   help="do not time a whole 'porefluid run scenarios/dense_water.toml' in a new interpreter")
     p.set_defaults(handler=_cmd_benchmark)
 
 
@@ -89,7 +91,14 @@ def _shares(numbers) -> str:
 
 
 def _suite(args) -> int:
-    from ..studies.benchmark import GROWTH_CELLS, SWEEP_CELLS_PER_DIAMETER, SWEEP_SCENES, measure_suite, sweep_speedup
+    from ..studies.benchmark import (
+        GROWTH_CELLS,
+        SWEEP_CELLS_PER_DIAMETER,
+        SWEEP_SCENES,
+        measure_suite,
+        sweep_speedup,
+        whole_run_time,
+    )
 
     growth = GROWTH_CELLS if args.growth is None else tuple(args.growth)
     suite = measure_suite(args.scenarios, growth_cells=growth, extra_sets=args.set,
@@ -134,13 +143,18 @@ def _suite(args) -> int:
         print(f"  time per step grows as cells^{suite['fit']['step_exponent']:.2f}, "
               f"the floor as cells^{suite['fit']['floor_exponent']:.2f}")
     print(f"  peak resident memory {max(r['peak_memory_bytes'] for r in suite['rows']) / 2**20:.1f} MiB")
+    import os
+
+    dense = os.path.join(args.scenarios, "dense_water.toml")
+    if not args.no_whole_run:
+        print("  running a whole porefluid run of dense_water in a new interpreter ...", file=sys.stderr, flush=True)
+        whole = whole_run_time(dense, args.set)
+        print(f"  a whole 'porefluid run {dense}': {whole['total_time']:.2f} s wall, its time loop "
+              f"{whole['time_loop']:.2f} s, start-up, set-up and the file {whole['outside_loop']:.2f} s")
     n_scenes = SWEEP_SCENES if args.sweep_scenes is None else args.sweep_scenes
     if n_scenes > 0:
-        import os
-
         from ..scenario.loading import load_scenario
 
-        dense = os.path.join(args.scenarios, "dense_water.toml")
         cell = load_scenario(dense, args.set).impactor.diameter / SWEEP_CELLS_PER_DIAMETER
         print(f"  running a sweep of {n_scenes} equal scenes on 1 worker, then on 2 ...", file=sys.stderr, flush=True)
         sweep = sweep_speedup(load_scenario(dense, list(args.set) + [f"numerics.cell_size={cell!r}"]), n_scenes, 2)

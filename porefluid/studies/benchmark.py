@@ -26,7 +26,8 @@ measures
 :func:`measure_suite` runs issue 9's set side by side: ``dense_water`` with
 the default model, a scene that sinks (``loose_water``, shortened), the paper
 preset, and the growth of the time per step with the number of cells;
-:func:`sweep_speedup` the wall time of a sweep of equal scenes on 1 worker and on 2.
+:func:`sweep_speedup` the wall time of a sweep of equal scenes on 1 worker and on 2;
+:func:`whole_run_time` the wall time of ``porefluid run`` as a user types it.
 
 Only ratios measured in the same run are meaningful on a shared machine.
 """
@@ -378,6 +379,35 @@ def sweep_speedup(scenario, n_scenes: int = SWEEP_SCENES, workers: int = 2) -> d
                                f"{failed[0].error}")
     return {"n_scenes": n_scenes, "workers": workers, "serial_time": times[1], "parallel_time": times[workers],
             "speedup": times[1] / times[workers], "load_average": os.getloadavg()[0]}
+
+
+def whole_run_time(scenario_path, extra_sets=()) -> dict:
+    """Wall time of ``porefluid run SCENARIO`` in a new interpreter, as a user types it.
+
+    Start-up (the imports), the set-up (grid, FiPy's assembly), the time loop and the result file's
+    writing, into a temporary folder.  ``time_loop`` is the run's own wall time (its file's
+    ``diagnostics_wall_time``); ``outside_loop`` the rest.
+    """
+    import subprocess
+    import sys
+    import tempfile
+
+    import h5py
+
+    with tempfile.TemporaryDirectory(prefix="porefluid-whole-run-") as folder:
+        output = os.path.join(folder, "run.h5")
+        command = [sys.executable, "-m", "porefluid", "run", os.fspath(scenario_path), "-o", output]
+        for assignment in extra_sets:
+            command += ["--set", assignment]
+        start = time.perf_counter()
+        finished = subprocess.run(command, capture_output=True, text=True)
+        total = time.perf_counter() - start
+        if finished.returncode != 0:
+            raise RuntimeError(f"whole run of {scenario_path}: exit {finished.returncode}: "
+                               f"{finished.stderr.strip().splitlines()[-1:]}")
+        with h5py.File(output, "r") as result:
+            loop = float(result.attrs["diagnostics_wall_time"])
+    return {"total_time": total, "time_loop": loop, "outside_loop": total - loop}
 
 
 def py_pde_peer(problem, scene, max_time_step: float, substeps: int = 20000) -> dict:

@@ -82,10 +82,19 @@ def test_without_a_scenario_the_set_is_printed_side_by_side(monkeypatch, capsys)
         return {"n_scenes": n_scenes, "workers": workers, "serial_time": 30.0, "parallel_time": 16.0,
                 "speedup": 1.875, "load_average": 0.4}
 
+    def fake_whole_run(path, extra_sets=()):
+        seen.update(whole=(path, list(extra_sets)))
+        return {"total_time": 7.5, "time_loop": 6.25, "outside_loop": 1.25}
+
     monkeypatch.setattr(benchmark, "measure_suite", fake_suite)
     monkeypatch.setattr(benchmark, "sweep_speedup", fake_sweep)
+    monkeypatch.setattr(benchmark, "whole_run_time", fake_whole_run)
     assert main(["benchmark", "--scenarios", str(SCENARIOS), "--growth", "24", "48"]) == 0
     printed = capsys.readouterr().out
+    dense = str(SCENARIOS / "dense_water.toml")
+    assert seen.pop("whole") == (dense, [])
+    assert (f"a whole 'porefluid run {dense}': 7.50 s wall, its time loop 6.25 s, start-up, set-up and the file "
+            f"1.25 s" in printed)
     assert seen.pop("sweep") == (0.0252 / 96, 4, 2)
     assert seen == {"folder": str(SCENARIOS), "growth": (24, 48), "sets": []}
     assert ("sweep of 4 equal dense_water scenes at D/96: 30.0 s on 1 worker, 16.0 s on 2: -j 2 is 1.88x -j 1"

@@ -127,6 +127,16 @@ def test_sweep_speedup_runs_every_copy_on_each_worker_count():
     assert sweep["speedup"] == pytest.approx(sweep["serial_time"] / sweep["parallel_time"], rel=1e-12)
 
 
+def test_a_whole_run_is_timed_in_a_new_interpreter_and_split_at_its_time_loop():
+    coarse = ["numerics.cell_size=0.002", "numerics.growth_factor=1.2", "output.snapshots=0"]
+    whole = benchmark.whole_run_time(SCENARIOS / "dense_water.toml", coarse)
+    # The interpreter's start-up alone (FiPy's imports) takes a good part of a second.
+    assert whole["total_time"] > whole["time_loop"] > 0 and whole["outside_loop"] > 0.2
+    assert whole["outside_loop"] == pytest.approx(whole["total_time"] - whole["time_loop"], rel=1e-12)
+    with pytest.raises(RuntimeError, match="exit 2"):
+        benchmark.whole_run_time(SCENARIOS / "dense_water.toml", ["numerics.cell_size=-1"])
+
+
 def test_py_pde_is_reported_missing_when_it_does_not_import(monkeypatch):
     import sys
 
