@@ -128,7 +128,7 @@ def test_sweep_speedup_runs_every_copy_on_each_worker_count():
 
 
 def test_a_whole_run_is_timed_in_a_new_interpreter_and_split_at_its_time_loop():
-    coarse = ["numerics.cell_size=0.002", "numerics.growth_factor=1.2", "output.snapshots=0"]
+    coarse = ["numerics.cell_size=0.002", "numerics.growth_factor=1.2", "output.snapshots=0", "output.end_time=0.0005"]
     whole = benchmark.whole_run_time(SCENARIOS / "dense_water.toml", coarse)
     # The interpreter's start-up alone (FiPy's imports) takes a good part of a second.
     assert whole["total_time"] > whole["time_loop"] > 0 and whole["outside_loop"] > 0.2
