@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import os
 import sys
 
 
@@ -143,8 +144,6 @@ def _suite(args) -> int:
         print(f"  time per step grows as cells^{suite['fit']['step_exponent']:.2f}, "
               f"the floor as cells^{suite['fit']['floor_exponent']:.2f}")
     print(f"  peak resident memory {max(r['peak_memory_bytes'] for r in suite['rows']) / 2**20:.1f} MiB")
-    import os
-
     dense = os.path.join(args.scenarios, "dense_water.toml")
     if not args.no_whole_run:
         print("  running a whole porefluid run of dense_water in a new interpreter ...", file=sys.stderr, flush=True)

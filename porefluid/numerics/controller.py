@@ -223,7 +223,7 @@ class Simulation:
     def _path_warnings(self, arrays) -> tuple[str, ...]:
         """A warning, logged, if the sphere's tip went deeper than the path cells were planned for."""
         num = self.scene.numerics
-        if num.path_cell_size is None or num.path_depth is None or not len(arrays["penetration"]):
+        if num.path_cell_size is None or num.path_depth is None:
             return ()
         planned = num.path_depth - num.core_size
         deepest = float(arrays["penetration"].max())

@@ -392,7 +392,7 @@ def whole_run_time(scenario_path, extra_sets=()) -> dict:
     import sys
     import tempfile
 
-    import h5py
+    from ..results.files import read_result
 
     with tempfile.TemporaryDirectory(prefix="porefluid-whole-run-") as folder:
         output = os.path.join(folder, "run.h5")
@@ -403,10 +403,9 @@ def whole_run_time(scenario_path, extra_sets=()) -> dict:
         finished = subprocess.run(command, capture_output=True, text=True)
         total = time.perf_counter() - start
         if finished.returncode != 0:
-            raise RuntimeError(f"whole run of {scenario_path}: exit {finished.returncode}: "
-                               f"{finished.stderr.strip().splitlines()[-1:]}")
-        with h5py.File(output, "r") as result:
-            loop = float(result.attrs["diagnostics_wall_time"])
+            last_line = (finished.stderr.strip().splitlines() or [""])[-1]
+            raise RuntimeError(f"whole run of {scenario_path}: exit {finished.returncode}: {last_line}")
+        loop = float(read_result(output).attributes["diagnostics_wall_time"])
     return {"total_time": total, "time_loop": loop, "outside_loop": total - loop}
 
 

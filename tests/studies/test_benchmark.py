@@ -132,8 +132,8 @@ def test_a_whole_run_is_timed_in_a_new_interpreter_and_split_at_its_time_loop():
     whole = benchmark.whole_run_time(SCENARIOS / "dense_water.toml", coarse)
     # The interpreter's start-up alone (FiPy's imports) takes a good part of a second.
     assert whole["total_time"] > whole["time_loop"] > 0 and whole["outside_loop"] > 0.2
-    assert whole["outside_loop"] == pytest.approx(whole["total_time"] - whole["time_loop"], rel=1e-12)
-    with pytest.raises(RuntimeError, match="exit 2"):
+    # A run that fails says how, with the command line's own last line.
+    with pytest.raises(RuntimeError, match="exit 2: .*numerics.cell_size"):
         benchmark.whole_run_time(SCENARIOS / "dense_water.toml", ["numerics.cell_size=-1"])
 
 
