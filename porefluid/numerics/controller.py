@@ -268,7 +268,7 @@ class Simulation:
             "model_preset": scene.model.preset, "geometry": scene.model.geometry,
             "pressure_model": scene.numerics.pressure_model,
             "pressure_model_reason": scene.numerics.pressure_model_reason,
-            "linear_solver": scene.numerics.linear_solver if problem.cut is not None else "superlu",
+            "linear_solver": op.linear_solver,  # (the operator's own: what its factors were made with)
             "time_order": scene.numerics.time_order,
             # Doubts about the result itself (porefluid.scenario.feasibility.validity_warnings), kept with it.
             "validity_warnings": " | ".join(self.feasibility.warnings + self._path_warnings(arrays))})

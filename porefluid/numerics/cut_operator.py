@@ -34,6 +34,7 @@ import scipy.sparse as sparse
 import scipy.sparse.linalg as sparse_linalg
 
 from .body import BodyCover
+from .factors import FACTOR_ENTRY_BYTES, LINEAR_SOLVERS, Factor, LDLFactor, factorize
 from .grid import AxisymmetricGrid
 from .operator import assemble_diffusion_matrix
 
@@ -43,62 +44,6 @@ logger = logging.getLogger(__name__)
 LEAK = 1e-9
 #: Factors kept (the two lattice positions of the current interval, times a few storage weights).
 FACTOR_CACHE_SIZE = 8
-#: Bytes a factor entry takes (a float64 value and an int32 row index).
-FACTOR_ENTRY_BYTES = 12
-
-
-#: The direct solvers the cut operator can factorise with: SuperLU (scipy, always there) and QDLDL
-#: (:func:`porefluid.extras.fastest_linear_solver`).
-LINEAR_SOLVERS = ("superlu", "qdldl")
-
-
-def factorize(matrix: sparse.csc_matrix) -> sparse_linalg.SuperLU:
-    """LU of a symmetric positive definite operator: symmetric ordering, no pivoting needed."""
-    return sparse_linalg.splu(matrix, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
-                              options={"SymmetricMode": True})
-
-
-class Factor:
-    """An LU factor of P^T A P for a fixed symmetric ordering P, solving A x = b.
-
-    Every operator of a run has the same sparsity pattern (a covered face keeps
-    its ``LEAK`` conductance), so the minimum-degree ordering of the first one
-    serves them all: factorising the permuted matrix in its natural order skips
-    the ordering and costs ~0.7x a full ``splu``, with the same fill and the
-    same elimination.
-    """
-
-    __slots__ = ("lu", "order", "inverse")
-
-    def __init__(self, lu: sparse_linalg.SuperLU, order: np.ndarray | None, inverse: np.ndarray | None = None):
-        self.lu, self.order = lu, order
-        self.inverse = inverse if inverse is not None or order is None else np.argsort(order)
-
-    @property
-    def nnz(self) -> int:
-        return int(self.lu.nnz)
-
-    def solve(self, rhs: np.ndarray) -> np.ndarray:
-        if self.order is None:
-            return self.lu.solve(rhs)
-        # np.take, not fancy indexing: 10x faster on the rows of a two-column right-hand side.
-        return np.take(self.lu.solve(np.take(rhs, self.order, axis=0)), self.inverse, axis=0)
-
-
-class LDLFactor:
-    """A QDLDL factor P L D L^T P^T (its own approximate-minimum-degree ordering) of a symmetric operator."""
-
-    __slots__ = ("solver", "nnz")
-
-    def __init__(self, solver, nnz: int):
-        self.solver, self.nnz = solver, nnz
-
-    def solve(self, rhs: np.ndarray) -> np.ndarray:
-        if rhs.ndim == 1:
-            return self.solver.solve(rhs)
-        return np.column_stack([self.solver.solve(np.ascontiguousarray(rhs[:, k])) for k in range(rhs.shape[1])])
-
-
 class CutOperator:
     """c M(delta) + K(delta) [+ diag(extra)] with the sphere's cover at depth delta cut out, and its solves.
 

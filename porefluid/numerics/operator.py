@@ -2,8 +2,9 @@
 
 chi (1 - phi0) dP/dt = div((kappa/eta) grad P) + S, discretised by FiPy (finite
 volumes on ``CylindricalGrid2D``), assembled once.  An implicit step solves
-(c M + K) P = rhs with M the storage, K the stiffness and c = c1/dt; the LU
-factor of each distinct c M + K is computed once and reused.  The impermeable
+(c M + K) P = rhs with M the storage, K the stiffness and c = c1/dt; the
+factor of each distinct c M + K (with the run's direct solver,
+:mod:`porefluid.numerics.factors`) is computed once and reused.  The impermeable
 contact disc r < a on the drained surface closes each surface face in
 proportion to its covered area: a diagonal change of rank k (the top cells
 under the contact), applied with a Woodbury correction to the drained factor
@@ -18,8 +19,8 @@ import time
 
 import numpy as np
 import scipy.sparse as sparse
-import scipy.sparse.linalg as sparse_linalg
 
+from .factors import LINEAR_SOLVERS, Factor, LDLFactor, factorize_spd
 from .grid import AxisymmetricGrid, fipy
 
 logger = logging.getLogger(__name__)
@@ -54,7 +55,7 @@ def assemble_diffusion_matrix(grid: AxisymmetricGrid, mobility: float, drained_f
 
 
 class DarcyOperator:
-    """K, M and the surface conductances of one grid and medium, with cached LU factors.
+    """K, M and the surface conductances of one grid and medium, with cached factors.
 
     Parameters
     ----------
@@ -66,10 +67,16 @@ class DarcyOperator:
         chi (1 - phi0), 1/Pa.
     far_field:
         "wall" (impermeable side and bottom) or "drained" (P = 0 there).
+    linear_solver:
+        ``"superlu"`` or ``"qdldl"`` (:func:`porefluid.extras.fastest_linear_solver`).
     """
 
-    def __init__(self, grid: AxisymmetricGrid, mobility: float, storage: float, far_field: str = "wall"):
+    def __init__(self, grid: AxisymmetricGrid, mobility: float, storage: float, far_field: str = "wall",
+                 linear_solver: str = "superlu"):
+        if linear_solver not in LINEAR_SOLVERS:
+            raise ValueError(f"unknown linear solver {linear_solver!r}; allowed: {', '.join(LINEAR_SOLVERS)}")
         start = time.perf_counter()
+        self.linear_solver = linear_solver
         self.grid = grid
         mesh = grid.mesh
         far = mesh.facesRight | mesh.facesBottom if far_field == "drained" else None
@@ -78,6 +85,8 @@ class DarcyOperator:
         operator_closed = assemble_diffusion_matrix(grid, mobility, far)
         # K is symmetric positive definite: FiPy assembles -K (div grad is negative).
         self.stiffness = (-operator_drained).tocsc()
+        # (its rows, for the products of the residuals: a CSR product is 1.2x faster than a CSC one)
+        self._stiffness_rows = self.stiffness.tocsr()
         top = grid.top_cells
         self.top_cells = top
         # The conductance FiPy gave each drained surface face: the diagonal it added.
@@ -85,7 +94,7 @@ class DarcyOperator:
         self.storage_diagonal = storage * grid.cell_volumes
         self.storage = storage
         self.mobility = mobility
-        self._factors: dict[float, sparse_linalg.SuperLU] = {}
+        self._factors: dict[float, Factor | LDLFactor] = {}
         self._columns: dict[float, np.ndarray] = {}
         self.n_factorizations = 0
         self.n_solves = 0
@@ -99,12 +108,14 @@ class DarcyOperator:
             return self.stiffness
         return (self.stiffness + sparse.diags(storage_weight * self.storage_diagonal)).tocsc()
 
-    def factor(self, storage_weight: float) -> sparse_linalg.SuperLU:
-        """LU factor of c M + K, computed once per distinct c."""
+    def factor(self, storage_weight: float) -> Factor | LDLFactor:
+        """The factor of c M + K, computed once per distinct c."""
         lu = self._factors.get(storage_weight)
         if lu is None:
             start = time.perf_counter()
-            lu = sparse_linalg.splu(self.system_matrix(storage_weight))
+            # (symmetric positive definite: the default splu's column ordering and pivoting were 1.9x the
+            # solve of a symmetric ordering, 3.7x QDLDL's)
+            lu = factorize_spd(self.system_matrix(storage_weight), self.linear_solver)
             self.factorization_time += time.perf_counter() - start
             self.n_factorizations += 1
             self._factors[storage_weight] = lu
@@ -157,7 +168,7 @@ class DarcyOperator:
 
     def apply(self, pressure: np.ndarray, storage_weight: float, closed_fraction: np.ndarray) -> np.ndarray:
         """(c M + K_contact) P: the operator itself, for residuals."""
-        result = self.stiffness @ pressure + storage_weight * self.storage_diagonal * pressure
+        result = self._stiffness_rows @ pressure + storage_weight * self.storage_diagonal * pressure
         count = int(np.count_nonzero(closed_fraction))
         if count:
             rows = self.top_cells[:count]

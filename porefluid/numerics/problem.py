@@ -50,7 +50,8 @@ class DiscreteProblem:
                                    num.sphere_lattice * num.cell_size, num.linear_solver)
             self.disc = None
         else:
-            self.disc = DarcyOperator(self.grid, medium.mobility, medium.storage_coefficient, dom.far_field)
+            self.disc = DarcyOperator(self.grid, medium.mobility, medium.storage_coefficient, dom.far_field,
+                                      num.linear_solver)
             self.cut = None
         self.shape = model.source_shape
         self.extent = model.shear_zone_extent

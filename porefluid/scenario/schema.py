@@ -262,7 +262,7 @@ SCHEMA: dict[str, dict[str, Key]] = {
                                     doc="C over which 'auto' drops the Darcy flux (contact-pressure error 4 % at "
                                         "C = 1e4, 17 % at 1e3: porefluid report accuracy)"),
         "linear_solver": Key(str, "auto", choices=("auto", "superlu", "qdldl"),
-                             doc="direct solver of the moving sphere's operator: superlu (scipy); qdldl (an L D L^T, "
+                             doc="direct solver of the pressure operator: superlu (scipy); qdldl (an L D L^T, "
                                  "pip install 'porefluid[fast]'); auto: qdldl when it is installed, else superlu"),
         "coupling_tolerance": Key(float, 1e-10, "", 1e-15, 1e-3, doc="relative tolerance on the sphere speed in the implicit coupling"),
         "max_coupling_iterations": Key(int, 30, "", 2, 1000, doc="iterations of the implicit sphere-pressure coupling per step"),

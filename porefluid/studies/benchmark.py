@@ -140,7 +140,7 @@ def fast_solves(matrix, rhs) -> dict:
 
     porefluid's own: the symmetric minimum-degree ``splu`` (always) and QDLDL (``[fast]``).
     """
-    from ..numerics.cut_operator import factorize
+    from ..numerics.factors import factorize
 
     lu = factorize(matrix)
     solves = {SUPERLU_FASTEST: lambda: lu.solve(rhs)}

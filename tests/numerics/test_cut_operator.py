@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from porefluid.numerics.body import sphere_cover
-from porefluid.numerics.cut_operator import FACTOR_CACHE_SIZE, FACTOR_ENTRY_BYTES, LEAK, CutOperator, factorize
+from porefluid.numerics.cut_operator import FACTOR_CACHE_SIZE, LEAK, CutOperator
+from porefluid.numerics.factors import FACTOR_ENTRY_BYTES, factorize
 from porefluid.numerics.grid import build_grid
 from porefluid.numerics.operator import DarcyOperator
 from porefluid.numerics.problem import DiscreteProblem
@@ -184,6 +185,8 @@ def test_an_unknown_linear_solver_is_refused(grid):
 @pytest.mark.parametrize("name, overrides", [
     ("dense_water.toml", ["numerics.cell_size=0.0015", "output.end_time=0.001"]),  # the ramp and the lattice
     ("loose_water.toml", ["numerics.cell_size=0.0015", "output.end_time=0.01"]),  # the stiff modes' refreshes
+    # the paper's disc (DarcyOperator's factors and its Woodbury update, not the cut operator)
+    ("dense_water.toml", ["numerics.cell_size=0.0015", "output.end_time=0.001", 'model.preset="paper"']),
 ])
 def test_a_run_is_the_same_with_either_direct_solver(name, overrides):
     """The pure-scipy path (SuperLU) and QDLDL give one trajectory and one field, to round-off."""

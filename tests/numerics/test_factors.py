@@ -1,0 +1,81 @@
+"""porefluid.numerics.factors: the direct factors of c M + K, and the paper's disc operator that uses them."""
+
+import numpy as np
+import pytest
+import scipy.sparse as sparse
+import scipy.sparse.linalg as sparse_linalg
+
+from porefluid.numerics.factors import LDLFactor, factorize_spd
+from porefluid.numerics.grid import build_grid
+from porefluid.numerics.operator import DarcyOperator, contact_closed_fraction
+
+MOBILITY, STORAGE = 3.0e-8, 1.782e-10
+#: c = c1 / dt of a BDF2 step of 4.5 us (dense_water's largest).
+STORAGE_WEIGHT = 1.5 / 4.5e-6
+
+
+@pytest.fixture(scope="module")
+def grid():
+    return build_grid(0.05, 0.06, 0.0015, 0.02, 1.2)
+
+
+def solvers():
+    """The direct solvers installed here (QDLDL only with porefluid[fast])."""
+    try:
+        import qdldl  # noqa: F401
+    except ImportError:
+        return ["superlu"]
+    return ["superlu", "qdldl"]
+
+
+@pytest.mark.parametrize("linear_solver", solvers())
+def test_a_factor_solves_the_operator_to_round_off(grid, linear_solver):
+    """Each solver's factor of c M + K solves it for one or two right-hand sides, as the default splu does."""
+    operator = DarcyOperator(grid, MOBILITY, STORAGE, "wall", linear_solver)
+    matrix = operator.system_matrix(STORAGE_WEIGHT)
+    rhs = np.random.default_rng(3).standard_normal((grid.n_cells, 2))
+    expected = sparse_linalg.splu(matrix).solve(rhs)
+    factor = factorize_spd(matrix, linear_solver)
+    scale = np.abs(expected).max()
+    np.testing.assert_allclose(factor.solve(rhs), expected, rtol=0, atol=1e-11 * scale)
+    np.testing.assert_allclose(factor.solve(rhs[:, 1]), expected[:, 1], rtol=0, atol=1e-11 * scale)
+    # A symmetric ordering of an SPD matrix: no more fill than an LU with pivoting (L D L^T keeps half).
+    assert factor.nnz <= sparse_linalg.splu(matrix).nnz
+
+
+def test_an_ldl_factor_counts_its_entries_when_asked():
+    """L's entries and D's, counted on demand (L of a tridiagonal matrix: one entry below each pivot but the last)."""
+    pytest.importorskip("qdldl")
+    n = 10
+    matrix = sparse.diags([np.full(n - 1, -1.0), np.full(n, 4.0), np.full(n - 1, -1.0)], [-1, 0, 1], format="csc")
+    factor = factorize_spd(matrix, "qdldl")
+    assert isinstance(factor, LDLFactor)
+    assert factor.nnz == (n - 1) + n
+    assert LDLFactor(factor.solver, 7).nnz == 7  # a count given (the cut operator's, once a run) is kept
+
+
+def test_an_unknown_linear_solver_is_refused(grid):
+    with pytest.raises(ValueError, match="unknown linear solver 'umfpack'; allowed: superlu, qdldl"):
+        factorize_spd(sparse.identity(3, format="csc"), "umfpack")
+    with pytest.raises(ValueError, match="unknown linear solver 'umfpack'; allowed: superlu, qdldl"):
+        DarcyOperator(grid, MOBILITY, STORAGE, "wall", "umfpack")
+
+
+@pytest.mark.parametrize("far_field", ["wall", "drained"])
+def test_the_disc_operator_gives_one_solution_with_either_solver(grid, far_field):
+    """The paper's disc with its Woodbury update: QDLDL and SuperLU agree to round-off, contact or none, and the
+    solution satisfies the contact operator (apply) itself."""
+    pytest.importorskip("qdldl")
+    lu = DarcyOperator(grid, MOBILITY, STORAGE, far_field, "superlu")
+    ldl = DarcyOperator(grid, MOBILITY, STORAGE, far_field, "qdldl")
+    rhs = np.random.default_rng(7).standard_normal((grid.n_cells, 2))
+    for contact_radius in (0.0, 0.004, 0.0087):
+        closed = contact_closed_fraction(grid.r_faces, contact_radius)
+        expected = lu.solve(rhs, STORAGE_WEIGHT, closed)
+        got = ldl.solve(rhs, STORAGE_WEIGHT, closed)
+        scale = np.abs(expected).max()
+        np.testing.assert_allclose(got, expected, rtol=0, atol=1e-10 * scale)
+        for k in range(2):
+            np.testing.assert_allclose(ldl.apply(got[:, k], STORAGE_WEIGHT, closed), rhs[:, k], rtol=0,
+                                       atol=1e-8 * np.abs(rhs).max())
+    assert ldl.n_factorizations == lu.n_factorizations == 1
