@@ -15,6 +15,7 @@ import logging
 import math
 from dataclasses import dataclass
 
+from ..extras import fastest_linear_solver
 from ..physics.kernels import SHAPES, kernel
 from .grid import build_grid
 from .operator import DarcyOperator, contact_closed_fraction
@@ -46,7 +47,7 @@ def shape_factor(shape: str = "gaussian", cells_per_radius: int = 64, domain_ext
     """
     grid = build_grid(radius=domain_extent, depth=domain_extent, cell_size=1.0 / cells_per_radius,
                       core_size=2.0 * max(extent * max(aspect, 1.0), 1.0), growth_factor=1.08)
-    operator = DarcyOperator(grid, mobility=1.0, storage=1.0, far_field="wall")
+    operator = DarcyOperator(grid, mobility=1.0, storage=1.0, far_field="wall", linear_solver=fastest_linear_solver())
     g = kernel(shape, grid, extent, aspect=aspect)
     closed = contact_closed_fraction(grid.r_faces, 1.0)
     # K Pi = V * (-g): the source of laplacian(Pi) = g enters with a minus sign.
