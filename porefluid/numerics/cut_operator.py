@@ -34,7 +34,7 @@ import scipy.sparse as sparse
 import scipy.sparse.linalg as sparse_linalg
 
 from .body import BodyCover
-from .factors import FACTOR_ENTRY_BYTES, LINEAR_SOLVERS, Factor, LDLFactor, factorize
+from .factors import FACTOR_ENTRY_BYTES, Factor, LDLFactor, check_linear_solver, factorize
 from .grid import AxisymmetricGrid
 from .operator import assemble_diffusion_matrix
 
@@ -67,10 +67,8 @@ class CutOperator:
 
     def __init__(self, grid: AxisymmetricGrid, mobility: float, storage: float, far_field: str,
                  cover_at: Callable[[float], BodyCover], lattice_spacing: float, linear_solver: str = "superlu"):
-        if linear_solver not in LINEAR_SOLVERS:
-            raise ValueError(f"unknown linear solver {linear_solver!r}; allowed: {', '.join(LINEAR_SOLVERS)}")
         start = time.perf_counter()
-        self.linear_solver = linear_solver
+        self.linear_solver = check_linear_solver(linear_solver)
         self.grid = grid
         self.cover = cover_at
         self.lattice_spacing = lattice_spacing

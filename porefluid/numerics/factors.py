@@ -16,7 +16,8 @@ import numpy as np
 import scipy.sparse as sparse
 import scipy.sparse.linalg as sparse_linalg
 
-__all__ = ["FACTOR_ENTRY_BYTES", "LINEAR_SOLVERS", "Factor", "LDLFactor", "factorize", "factorize_spd"]
+__all__ = ["FACTOR_ENTRY_BYTES", "LINEAR_SOLVERS", "Factor", "LDLFactor", "check_linear_solver", "factorize",
+           "factorize_spd"]
 
 #: Bytes a factor entry takes (a float64 value and an int32 row index).
 FACTOR_ENTRY_BYTES = 12
@@ -25,6 +26,13 @@ FACTOR_ENTRY_BYTES = 12
 #: The direct solvers a run can factorise with: SuperLU (scipy, always there) and QDLDL
 #: (:func:`porefluid.extras.fastest_linear_solver`).
 LINEAR_SOLVERS = ("superlu", "qdldl")
+
+
+def check_linear_solver(linear_solver: str) -> str:
+    """``linear_solver`` itself if it is one of :data:`LINEAR_SOLVERS`; else ValueError naming them."""
+    if linear_solver not in LINEAR_SOLVERS:
+        raise ValueError(f"unknown linear solver {linear_solver!r}; allowed: {', '.join(LINEAR_SOLVERS)}")
+    return linear_solver
 
 
 def factorize(matrix: sparse.csc_matrix) -> sparse_linalg.SuperLU:
@@ -89,9 +97,7 @@ def factorize_spd(matrix: sparse.csc_matrix, linear_solver: str) -> Factor | LDL
     paper's disc, one per time step of the ladder).  The cut operator, factorised at every lattice position,
     reuses its first ordering instead.
     """
-    if linear_solver not in LINEAR_SOLVERS:
-        raise ValueError(f"unknown linear solver {linear_solver!r}; allowed: {', '.join(LINEAR_SOLVERS)}")
-    if linear_solver == "qdldl":
+    if check_linear_solver(linear_solver) == "qdldl":
         import qdldl  # optional (porefluid[fast]); resolve() has checked that it imports
 
         upper = sparse.triu(matrix, format="csc")

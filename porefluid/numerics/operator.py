@@ -20,7 +20,7 @@ import time
 import numpy as np
 import scipy.sparse as sparse
 
-from .factors import LINEAR_SOLVERS, Factor, LDLFactor, factorize_spd
+from .factors import Factor, LDLFactor, check_linear_solver, factorize_spd
 from .grid import AxisymmetricGrid, fipy
 
 logger = logging.getLogger(__name__)
@@ -73,10 +73,8 @@ class DarcyOperator:
 
     def __init__(self, grid: AxisymmetricGrid, mobility: float, storage: float, far_field: str = "wall",
                  linear_solver: str = "superlu"):
-        if linear_solver not in LINEAR_SOLVERS:
-            raise ValueError(f"unknown linear solver {linear_solver!r}; allowed: {', '.join(LINEAR_SOLVERS)}")
         start = time.perf_counter()
-        self.linear_solver = linear_solver
+        self.linear_solver = check_linear_solver(linear_solver)
         self.grid = grid
         mesh = grid.mesh
         far = mesh.facesRight | mesh.facesBottom if far_field == "drained" else None
@@ -113,8 +111,9 @@ class DarcyOperator:
         lu = self._factors.get(storage_weight)
         if lu is None:
             start = time.perf_counter()
-            # (symmetric positive definite: the default splu's column ordering and pivoting were 1.9x the
-            # solve of a symmetric ordering, 3.7x QDLDL's)
+            # (symmetric positive definite: a solve with the default splu's column ordering and pivoting cost
+            # 2.2x one with the symmetric ordering, 3.7x QDLDL's; porefluid benchmark scenarios/dense_water.toml
+            # --set 'model.preset="paper"')
             lu = factorize_spd(self.system_matrix(storage_weight), self.linear_solver)
             self.factorization_time += time.perf_counter() - start
             self.n_factorizations += 1

@@ -288,7 +288,7 @@ def _fipy_step_time(problem, scene, rhs, max_time_step: float, fipy_steps: int) 
 
 
 #: Issue 9's scenes: (label, scenario file, --set overrides).  The deep scene is the loose bed, shortened to
-#: 0.1 s (the sphere is 1.7 D deep by then) and on D/32 cells, so the whole set runs in about a minute.
+#: 0.1 s (the sphere reaches the bottom, 3.77 D, at 66 ms) and on D/32 cells, so the whole set runs in about a minute.
 SUITE = (
     ("dense_water, default model", "dense_water.toml", []),
     ("loose_water 0.1 s at D/32 (sinks)", "loose_water.toml",
