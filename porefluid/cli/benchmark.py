@@ -134,8 +134,9 @@ def _suite(args) -> int:
                   f"({r['linear_solver']}, numerics.linear_solver)")
     for r in suite["rows"]:
         print(f"  {r['label']}: {_shares(r)}")
-    print(f"  FiPy eq.solve per step / porefluid step ({first['label']}): "
-          f"{first['fipy_step_over_porefluid_step']:.2f}")
+    for r in suite["rows"]:
+        if r["fipy_step_over_porefluid_step"] == r["fipy_step_over_porefluid_step"]:  # not nan: FiPy ran beside it
+            print(f"  FiPy eq.solve per step / porefluid step ({r['label']}): {r['fipy_step_over_porefluid_step']:.2f}")
     if suite["growth"]:
         cells = ", ".join(f"D/{g['cells_per_diameter']} {g['n_cells']} cells {g['cpu_time_per_step'] * ms:.2f} ms "
                           f"({g['step_over_floor']:.2f} floors)" for g in suite["growth"])

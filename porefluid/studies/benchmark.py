@@ -25,7 +25,8 @@ measures
 
 :func:`measure_suite` runs issue 9's set side by side: ``dense_water`` with
 the default model, a scene that sinks (``loose_water``, shortened), the paper
-preset, and the growth of the time per step with the number of cells;
+preset, and the growth of the time per step with the number of cells; FiPy beside the default model and
+beside the paper preset (the scene issue 9 was written on);
 :func:`sweep_speedup` the wall time of a sweep of equal scenes on 1 worker and on 2;
 :func:`whole_run_time` the wall time of ``porefluid run`` as a user types it.
 
@@ -287,13 +288,15 @@ def _fipy_step_time(problem, scene, rhs, max_time_step: float, fipy_steps: int) 
     return _repeat(fipy_step, minimum_time=0.0, minimum_repeats=fipy_steps)
 
 
-#: Issue 9's scenes: (label, scenario file, --set overrides).  The deep scene is the loose bed, shortened to
+#: Issue 9's scenes: (label, scenario file, --set overrides, with FiPy's eq.solve beside it).  The deep scene is the loose bed, shortened to
 #: 0.1 s (the sphere reaches the bottom, 3.77 D, at 66 ms) and on D/32 cells, so the whole set runs in about a minute.
+#: FiPy runs beside the default model and beside the paper preset: the scene issue 9 was written on (its
+#: 12 544 cells, 639 steps and 14 factorisations), so its "30x ahead of FiPy" reads on that row too.
 SUITE = (
-    ("dense_water, default model", "dense_water.toml", []),
+    ("dense_water, default model", "dense_water.toml", [], True),
     ("loose_water 0.1 s at D/32 (sinks)", "loose_water.toml",
-     ["numerics.cell_size=0.0007875", "output.end_time=0.1"]),
-    ("dense_water, paper preset", "dense_water.toml", ['model.preset="paper"']),
+     ["numerics.cell_size=0.0007875", "output.end_time=0.1"], False),
+    ("dense_water, paper preset", "dense_water.toml", ['model.preset="paper"'], True),
 )
 #: Cells per diameter of the growth fit (the default D/96 is the suite's first row).
 GROWTH_CELLS = (24, 48, 96)
@@ -315,11 +318,11 @@ def measure_suite(scenario_folder, cases=SUITE, growth_cells=GROWTH_CELLS, extra
     from ..scenario.loading import load_scenario
 
     rows = []
-    for label, name, sets in cases:
+    for label, name, sets, with_fipy in cases:
         if progress is not None:
             progress(label)
         scenario = load_scenario(os.path.join(scenario_folder, name), list(sets) + list(extra_sets))
-        row = measure(scenario, fipy_steps=fipy_steps, fipy=not rows)
+        row = measure(scenario, fipy_steps=fipy_steps, fipy=with_fipy)
         row["label"] = label
         rows.append(row)
     growth = []

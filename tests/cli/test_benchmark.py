@@ -65,8 +65,9 @@ def test_without_a_scenario_the_set_is_printed_side_by_side(monkeypatch, capsys)
     seen = {}
     suite = {"rows": [row("dense_water, default model"),
                       row("loose_water (sinks)", deep_steps=1729, deep_step_over_shallow_step=0.44,
-                          max_penetration_diameters=1.67),
-                      row("dense_water, paper preset", model_preset="paper", peak_factor_bytes=float("nan"))],
+                          max_penetration_diameters=1.67, fipy_step_over_porefluid_step=float("nan")),
+                      row("dense_water, paper preset", model_preset="paper", peak_factor_bytes=float("nan"),
+                          fipy_step_over_porefluid_step=16.15)],
              "growth": [{"cells_per_diameter": 24, "n_cells": 3690, "n_steps": 900, "cpu_time_per_step": 6.5e-3,
                          "floor": 0.2e-3, "step_over_floor": 30.5},
                         {"cells_per_diameter": 48, "n_cells": 8911, "n_steps": 950, "cpu_time_per_step": 6.1e-3,
@@ -105,5 +106,9 @@ def test_without_a_scenario_the_set_is_printed_side_by_side(monkeypatch, capsys)
                   "D/24 3690 cells 6.50 ms (30.50 floors)"):
         assert words in printed, words
     assert printed.count("cached factors") == 2  # the paper's disc keeps no lattice of factors
+    # FiPy beside the rows it ran with (the default model and issue 9's own scene), not the sinking bed's
+    assert "FiPy eq.solve per step / porefluid step (dense_water, default model): 10.20" in printed
+    assert "FiPy eq.solve per step / porefluid step (dense_water, paper preset): 16.15" in printed
+    assert printed.count("FiPy eq.solve per step") == 2
     shares = "the run's time is 41% solves, 15% factorisations, 12% closure, 8% geometry, 24% the rest"
     assert printed.count(shares) == 3

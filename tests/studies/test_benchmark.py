@@ -103,8 +103,8 @@ def test_the_suite_measures_each_case_and_fits_the_growth(monkeypatch):
     fast = benchmark._repeat
     monkeypatch.setattr(benchmark, "_repeat", lambda f, minimum_time=0.0, minimum_repeats=3: fast(f, 0.0, 3))
     quick = [s for s in SMALL if not s.startswith("numerics.cell_size")]
-    cases = (("dense", "dense_water.toml", ["numerics.cell_size=0.002"]),
-             ("paper", "dense_water.toml", ["numerics.cell_size=0.002", 'model.preset="paper"']))
+    cases = (("dense", "dense_water.toml", ["numerics.cell_size=0.002"], True),
+             ("paper", "dense_water.toml", ["numerics.cell_size=0.002", 'model.preset="paper"'], False))
     suite = benchmark.measure_suite(SCENARIOS, cases=cases, growth_cells=(8, 12), extra_sets=quick, fipy_steps=1)
     assert [r["label"] for r in suite["rows"]] == ["dense", "paper"]
     assert [r["model_preset"] for r in suite["rows"]] == ["default", "paper"]
