@@ -71,10 +71,12 @@ class Factor:
 class LDLFactor:
     """A QDLDL factor P L D L^T P^T (its own approximate-minimum-degree ordering) of a symmetric operator."""
 
-    __slots__ = ("solver", "_nnz")
+    __slots__ = ("solver", "_nnz", "pattern")
 
-    def __init__(self, solver, nnz: int | None = None):
-        self.solver, self._nnz = solver, nnz
+    def __init__(self, solver, nnz: int | None = None, pattern: tuple[np.ndarray, np.ndarray] | None = None):
+        #: (indptr, indices) of the upper triangle factorised, when :func:`factorize_spd` made it (what a refill
+        #: must match).
+        self.solver, self._nnz, self.pattern = solver, nnz, pattern
 
     @property
     def nnz(self) -> int:
@@ -90,18 +92,24 @@ class LDLFactor:
         return np.column_stack([self.solver.solve(np.ascontiguousarray(rhs[:, k])) for k in range(rhs.shape[1])])
 
 
-def factorize_spd(matrix: sparse.csc_matrix, linear_solver: str) -> Factor | LDLFactor:
+def factorize_spd(matrix: sparse.csc_matrix, linear_solver: str, spare: LDLFactor | None = None) -> Factor | LDLFactor:
     """A factor of a symmetric positive definite matrix with ``linear_solver`` (one of :data:`LINEAR_SOLVERS`).
 
-    Each call orders and analyses the matrix afresh: for operators factorised a handful of times a run (the
-    paper's disc, one per time step of the ladder).  The cut operator, factorised at every lattice position,
-    reuses its first ordering instead.
+    For operators factorised a handful of times a run (the paper's disc, once per time step of the ladder).
+    ``spare``: a dropped QDLDL factor, refilled in place with this matrix's numbers when its pattern is this
+    one's (its ordering and symbolic analysis kept: 6.8 against 15 ms a factor on dense_water's 12 544 cells);
+    it is then the factor returned, and no longer the old one.  Otherwise, or with SuperLU, the matrix is
+    ordered and analysed afresh.  (The cut operator keeps its own ordering and spare.)
     """
     if check_linear_solver(linear_solver) == "qdldl":
         import qdldl  # optional (porefluid[fast]); resolve() has checked that it imports
 
         upper = sparse.triu(matrix, format="csc")
         upper.sort_indices()
-        solver = qdldl.Solver(upper, upper=True)
-        return LDLFactor(solver)
+        pattern = (upper.indptr, upper.indices)
+        if (spare is not None and spare.pattern is not None and np.array_equal(spare.pattern[0], pattern[0])
+                and np.array_equal(spare.pattern[1], pattern[1])):
+            spare.solver.update(upper, upper=True)
+            return spare
+        return LDLFactor(qdldl.Solver(upper, upper=True), pattern=pattern)
     return Factor(factorize(matrix.tocsc()), None)

@@ -4,7 +4,8 @@ chi (1 - phi0) dP/dt = div((kappa/eta) grad P) + S, discretised by FiPy (finite
 volumes on ``CylindricalGrid2D``), assembled once.  An implicit step solves
 (c M + K) P = rhs with M the storage, K the stiffness and c = c1/dt; the
 factor of each distinct c M + K (with the run's direct solver,
-:mod:`porefluid.numerics.factors`) is computed once and reused.  The impermeable
+:mod:`porefluid.numerics.factors`) is computed once and reused while it is
+among the last few used (:data:`DISC_FACTORS_KEPT`).  The impermeable
 contact disc r < a on the drained surface closes each surface face in
 proportion to its covered area: a diagonal change of rank k (the top cells
 under the contact), applied with a Woodbury correction to the drained factor
@@ -16,6 +17,7 @@ from __future__ import annotations
 
 import logging
 import time
+from collections import OrderedDict
 
 import numpy as np
 import scipy.sparse as sparse
@@ -24,6 +26,10 @@ from .factors import Factor, LDLFactor, check_linear_solver, factorize_spd
 from .grid import AxisymmetricGrid, fipy
 
 logger = logging.getLogger(__name__)
+
+#: Factors (and their contact responses) the disc keeps: a rung of the step ladder needs two (its first,
+#: doubling step's BDF2 weight and its steady one), and the run never steps back below the last rung but one.
+DISC_FACTORS_KEPT = 4
 
 
 def contact_closed_fraction(r_faces: np.ndarray, contact_radius: float) -> np.ndarray:
@@ -92,7 +98,11 @@ class DarcyOperator:
         self.storage_diagonal = storage * grid.cell_volumes
         self.storage = storage
         self.mobility = mobility
-        self._factors: dict[float, Factor | LDLFactor] = {}
+        # Factors by storage weight, the most recently used last: the ladder only climbs (and a halved step comes
+        # back to where it was), so the oldest are never asked for again and are dropped past DISC_FACTORS_KEPT,
+        # a dropped QDLDL factor kept to be refilled by the next one (bounded memory, half the cost of a new one).
+        self._factors: OrderedDict[float, Factor | LDLFactor] = OrderedDict()
+        self._spare: LDLFactor | None = None
         self._columns: dict[float, np.ndarray] = {}
         self.n_factorizations = 0
         self.n_solves = 0
@@ -107,19 +117,28 @@ class DarcyOperator:
         return (self.stiffness + sparse.diags(storage_weight * self.storage_diagonal)).tocsc()
 
     def factor(self, storage_weight: float) -> Factor | LDLFactor:
-        """The factor of c M + K, computed once per distinct c."""
+        """The factor of c M + K, computed once per distinct c while it is among the last DISC_FACTORS_KEPT used."""
         lu = self._factors.get(storage_weight)
         if lu is None:
+            # Room first, so that a dropped QDLDL factor is refilled by this one (at most DISC_FACTORS_KEPT held).
+            while len(self._factors) >= DISC_FACTORS_KEPT:
+                dropped_weight, dropped = self._factors.popitem(last=False)
+                del self._columns[dropped_weight]
+                if isinstance(dropped, LDLFactor):
+                    self._spare = dropped
             start = time.perf_counter()
             # (symmetric positive definite: a solve with the default splu's column ordering and pivoting cost
             # 2.2x one with the symmetric ordering, 3.7x QDLDL's; porefluid benchmark scenarios/dense_water.toml
             # --set 'model.preset="paper"')
-            lu = factorize_spd(self.system_matrix(storage_weight), self.linear_solver)
+            lu = factorize_spd(self.system_matrix(storage_weight), self.linear_solver, self._spare)
+            self._spare = None
             self.factorization_time += time.perf_counter() - start
             self.n_factorizations += 1
             self._factors[storage_weight] = lu
             self._columns[storage_weight] = np.empty((0, self.grid.n_cells))
             logger.debug("factorised c M + K with c = %.6g 1/s (%d factors)", storage_weight, len(self._factors))
+        else:
+            self._factors.move_to_end(storage_weight)
         return lu
 
     def _columns_for(self, storage_weight: float, lu, count: int) -> np.ndarray:

@@ -7,7 +7,7 @@ import scipy.sparse.linalg as sparse_linalg
 
 from porefluid.numerics.factors import LDLFactor, factorize_spd
 from porefluid.numerics.grid import build_grid
-from porefluid.numerics.operator import DarcyOperator, contact_closed_fraction
+from porefluid.numerics.operator import DISC_FACTORS_KEPT, DarcyOperator, contact_closed_fraction
 
 MOBILITY, STORAGE = 3.0e-8, 1.782e-10
 #: c = c1 / dt of a BDF2 step of 4.5 us (dense_water's largest).
@@ -79,3 +79,40 @@ def test_the_disc_operator_gives_one_solution_with_either_solver(grid, far_field
             np.testing.assert_allclose(ldl.apply(got[:, k], STORAGE_WEIGHT, closed), rhs[:, k], rtol=0,
                                        atol=1e-8 * np.abs(rhs).max())
     assert ldl.n_factorizations == lu.n_factorizations == 1
+
+
+@pytest.mark.parametrize("linear_solver", solvers())
+def test_the_disc_keeps_a_few_factors_and_refills_a_dropped_one(grid, linear_solver):
+    """Past DISC_FACTORS_KEPT storage weights the least recently used factor (and its contact responses) goes; a
+    dropped QDLDL factor becomes the next one, refilled in place; every factor solves its own operator, one asked
+    for again after it was dropped included."""
+    operator = DarcyOperator(grid, MOBILITY, STORAGE, "wall", linear_solver)
+    rhs = np.random.default_rng(11).standard_normal(grid.n_cells)
+    closed = contact_closed_fraction(grid.r_faces, 0.004)
+    weights = [STORAGE_WEIGHT / 2 ** k for k in range(DISC_FACTORS_KEPT + 2)] + [STORAGE_WEIGHT]
+    made = []
+    for weight in weights:
+        x = operator.solve(rhs, weight, closed)
+        np.testing.assert_allclose(operator.apply(x, weight, closed), rhs, rtol=0, atol=1e-8 * np.abs(rhs).max())
+        made.append(operator.factor(weight))
+        assert len(operator._factors) <= DISC_FACTORS_KEPT and set(operator._columns) == set(operator._factors)
+    assert operator.n_factorizations == len(weights)  # the first weight was dropped, so it is made again
+    assert list(operator._factors) == weights[-DISC_FACTORS_KEPT:]
+    if linear_solver == "qdldl":
+        # The fifth factor is the first one's object, refilled (no new ordering); the sixth the second's.
+        assert made[DISC_FACTORS_KEPT] is made[0] and made[DISC_FACTORS_KEPT + 1] is made[1]
+
+
+def test_a_spare_of_another_pattern_is_not_refilled():
+    """A spare QDLDL factor is refilled only by a matrix of its own pattern: another one gets a new factor."""
+    pytest.importorskip("qdldl")
+    n = 10
+    tridiagonal = sparse.diags([np.full(n - 1, -1.0), np.full(n, 4.0), np.full(n - 1, -1.0)], [-1, 0, 1], format="csc")
+    diagonal = sparse.diags(np.full(n, 2.0), format="csc")
+    spare = factorize_spd(tridiagonal, "qdldl")
+    same = factorize_spd(2.0 * tridiagonal, "qdldl", spare)
+    assert same is spare
+    np.testing.assert_allclose(same.solve(np.ones(n)), np.linalg.solve(2.0 * tridiagonal.toarray(), np.ones(n)))
+    other = factorize_spd(diagonal, "qdldl", same)
+    assert other is not same
+    np.testing.assert_allclose(other.solve(np.ones(n)), np.full(n, 0.5))
