@@ -97,7 +97,8 @@ def factorize_spd(matrix: sparse.csc_matrix, linear_solver: str, spare: LDLFacto
 
     For operators factorised a handful of times a run (the paper's disc, once per time step of the ladder).
     ``spare``: a dropped QDLDL factor, refilled in place with this matrix's numbers when its pattern is this
-    one's (its ordering and symbolic analysis kept: 6.8 against 15 ms a factor on dense_water's 12 544 cells);
+    one's (its ordering and symbolic analysis kept: about half the cost of a new factor, from the paper preset's
+    diagnostics_factorization_time, 0.15 s for 4 new factors and 10 refills against 0.22 s for 14 new ones);
     it is then the factor returned, and no longer the old one.  Otherwise, or with SuperLU, the matrix is
     ordered and analysed afresh.  (The cut operator keeps its own ordering and spare.)
     """

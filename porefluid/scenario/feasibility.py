@@ -28,6 +28,7 @@ from dataclasses import dataclass
 
 from .resolve import Scene, resolve
 from .schema import Scenario, ScenarioError
+from .spacing import graded_spacing
 
 #: The contact radius D/2 must span at least this many cells.
 MIN_CELLS_PER_CONTACT_RADIUS = 4
@@ -87,26 +88,6 @@ def default_memory_limit() -> float:
         return float(FALLBACK_MEMORY_LIMIT)
 
 
-def _graded_count(length: float, cell_size: float, core_size: float, growth_factor: float,
-                  max_cell_size: float | None = None, capped_length: float | None = None) -> int:
-    """Number of cells :func:`porefluid.numerics.grid.graded_spacing` puts on [0, length] (same rule, no arrays)."""
-    core_size = min(core_size, length)
-    n_core = max(1, int(round(core_size / cell_size)))
-    count = n_core
-    remaining = length - core_size
-    h = core_size / n_core
-    while remaining > 1e-12 * length:
-        capped = max_cell_size is not None and (capped_length is None or length - remaining < capped_length)
-        h = min(h * growth_factor, max(max_cell_size, h)) if capped else h * growth_factor
-        count += 1
-        if h >= remaining or remaining - h < 0.5 * h * growth_factor:
-            if capped and remaining > max(max_cell_size, core_size / n_core):
-                count += 1  # the cap holds for the last cells too: the remainder is split in two
-            break
-        remaining -= h
-    return count
-
-
 def _factor_entries(n_cells: int) -> float:
     """Fill of splu (COLAMD) on the 5-point axisymmetric operator, entries of L + U.
 
@@ -125,8 +106,10 @@ def estimate(scenario: Scenario | Scene, memory_limit: float | None = None) -> F
     numbers, resolved = scene.numbers, scene.numerics
     imp, num, dom = scenario.impactor, scenario.numerics, scenario.domain
     cell, core = resolved.cell_size, resolved.core_size
-    n_r = _graded_count(dom.radius, cell, core, num.growth_factor)
-    n_z = _graded_count(dom.depth, cell, core, num.growth_factor, resolved.path_cell_size, resolved.path_depth)
+    # (the grid's own spacing rule, on arrays of a few hundred sizes: as build_grid makes them)
+    n_r = len(graded_spacing(dom.radius, cell, min(core, dom.radius), num.growth_factor))
+    n_z = len(graded_spacing(dom.depth, cell, min(core, dom.depth), num.growth_factor, resolved.path_cell_size,
+                             resolved.path_depth))
     n_cells = n_r * n_z
     end_time = resolved.end_time
     dt_max = resolved.max_time_step
