@@ -89,7 +89,7 @@ class DarcyOperator:
         operator_closed = assemble_diffusion_matrix(grid, mobility, far)
         # K is symmetric positive definite: FiPy assembles -K (div grad is negative).
         self.stiffness = (-operator_drained).tocsc()
-        # (its rows, for the products of the residuals: a CSR product is 1.2x faster than a CSC one)
+        # (its rows, for the residuals' products: scipy's CSR product is faster than its CSC one)
         self._stiffness_rows = self.stiffness.tocsr()
         top = grid.top_cells
         self.top_cells = top
