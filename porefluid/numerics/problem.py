@@ -133,12 +133,14 @@ class DiscreteProblem:
         bottom = -max(penetration, depth + kernel_reach)
         j0 = max(int(np.searchsorted(z_faces, bottom, side="left")) - 2, 0)
         block_r, block_z = r_faces[:i1 + 1], z_faces[j0:]
-        # The sphere itself reaches r = R only: its cover is computed on that narrower block (the zone's is
-        # up to 6 times wider), whose columns beyond are exactly zero.
+        # The sphere itself reaches r = R and z = -delta only: its cover is computed on that smaller block (the
+        # zone's is up to 6 times wider and, at first contact, tens of times deeper), exactly zero beyond.
         i_sphere = min(int(np.searchsorted(r_faces, radius, side="right")) + 1, i1) if self.moving_sphere else i1
+        j_sphere = max(int(np.searchsorted(z_faces, -penetration, side="left")) - 2, j0) if self.moving_sphere else j0
+        sphere_z = z_faces[j_sphere:]
         cover_function = sphere_cover if self.moving_sphere else disc_cover
-        block = cover_function(r_faces[:i_sphere + 1], block_z, diameter, penetration)
-        cover = _embed_cover(block, self.grid.n_z, self.grid.n_r, j0, i_sphere)
+        block = cover_function(r_faces[:i_sphere + 1], sphere_z, diameter, penetration)
+        cover = _embed_cover(block, self.grid.n_z, self.grid.n_r, j_sphere, i_sphere)
         zone = np.zeros((self.grid.n_z, self.grid.n_r))
         if a > 0.0:
             block_grid = _FaceGrid(block_r, block_z)
@@ -146,12 +148,13 @@ class DiscreteProblem:
             if self.moving_sphere:
                 # The sphere below the contact plane is not sheared bed.  It lies inside a compact zone at
                 # least a wide and deep, so its exact fraction is subtracted.
+                sphere_part = part[j_sphere - j0:, :i_sphere]
                 if self.shape != "gaussian":
-                    inside = ball_volume_fractions(r_faces[:i_sphere + 1], block_z, radius - penetration, radius,
+                    inside = ball_volume_fractions(r_faces[:i_sphere + 1], sphere_z, radius - penetration, radius,
                                                    below=-depth)
-                    part[:, :i_sphere] = np.maximum(part[:, :i_sphere] - inside, 0.0)
+                    np.maximum(sphere_part - inside, 0.0, out=sphere_part)
                 else:
-                    part[:, :i_sphere] *= 1.0 - block.cells
+                    sphere_part *= 1.0 - block.cells
             zone[j0:, :i1] = np.where(part < SNAP, 0.0, part)
         return Geometry(penetration=penetration, contact_radius=a, cover=cover, zone=zone.ravel())
 
