@@ -86,9 +86,10 @@ def _shares(numbers) -> str:
     """Where a run's time went, as shares of its time loop (wall clock)."""
     shares = numbers["time_shares"]
     exact = numbers.get("n_exact_factorizations", 0)
+    low_rank = numbers.get("n_low_rank_operators", 0)
     return ("the run's time is " + ", ".join(f"{value:.0%} {name}" for name, value in shares.items())
             + f"; {exact} of its {numbers['n_factorizations']} factorisations off the lattice (first contact, "
-              f"cavities)")
+              f"cavities), {low_rank} operators off it solved as corrections of lattice factors")
 
 
 def _suite(args) -> int:

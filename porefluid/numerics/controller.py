@@ -260,6 +260,7 @@ class Simulation:
             "end_time": scene.numerics.end_time, "max_time_step": scene.numerics.max_time_step,
             "n_factorizations": op.n_factorizations, "n_triangular_solves": op.n_solves,
             "n_exact_factorizations": getattr(op, "n_exact_factorizations", 0),
+            "n_low_rank_operators": getattr(op, "n_low_rank_operators", 0),
             "assembly_time": op.assembly_time, "factorization_time": op.factorization_time,
             "solve_time": op.solve_time,
             "geometry_time": problem.geometry_time, "closure_time": problem.closure_time,

@@ -75,6 +75,8 @@ MAX_ACTIVE_SET_PASSES = 12
 #: The band around the cavitation bound, in units of the closure tolerance times the pressure scale, inside
 #: which a cell neither joins nor leaves the held set (the iteration cannot tell which side it is on).
 DEGENERATE_BAND = 10.0
+#: The modes whose factors leave the closure out (its feedback is left to the chord iteration and the mixing).
+CHORD_MODES = ("lattice", "contact")
 
 
 class SimulationError(RuntimeError):
@@ -130,6 +132,7 @@ class SolverMemory:
     steps_since_stiff: int = 0
     contraction: tuple | None = None  # (speed, fields): the last lattice step's measured contraction
     first_iteration_stops: int = 0    # steps in a row stopped on it since it was measured
+    stiff_contact: bool = False       # a first contact's closure was too stiff for factors without it
 
 
 @dataclass(frozen=True)
@@ -357,9 +360,14 @@ class Operators:
     iterate's contact radius.  ``"nearest"``: the nearest lattice position
     alone, its factor carrying the closure's diagonal: a stiff closure (the
     pore pressure pinned by the grains' effective stress) needs it, since an
-    interpolation of two solutions only pins their mean.  ``"exact"``: the cut
+    interpolation of two solutions only pins their mean.  ``"contact"``: the cut
     operator at the predicted penetration itself (a first contact a few cells
-    wide changes too much between lattice positions).
+    wide changes too much between lattice positions to interpolate), without
+    the closure's diagonal, so that it is a low-rank correction of a lattice
+    factor (:class:`porefluid.numerics.cut_operator.LowRankFactor`) and costs
+    no factorisation.  ``"exact"``: that operator with the closure's diagonal
+    in its factor (where the first contact's closure is too stiff for
+    ``"contact"``) or the cavitation's pinned rows.
     """
 
     def __init__(self, problem: DiscreteProblem, penetration: float, weight: float, form: str,
@@ -368,7 +376,7 @@ class Operators:
         cut = problem.cut
         if cut is None:
             self.members = (None,)
-        elif mode == "exact":
+        elif mode in ("exact", "contact"):
             self.members = (cut.exact(penetration),)
         elif mode == "nearest":
             self.members = (cut.member(int(round(max(penetration, 0.0) / cut.lattice_spacing))),)
@@ -378,7 +386,7 @@ class Operators:
 
     def weights(self, penetration: float) -> tuple[float, ...]:
         cut = self.problem.cut
-        if cut is None or self.mode in ("exact", "nearest"):
+        if cut is None or self.mode != "lattice":
             self._weights = (1.0,)
         else:
             w = max(penetration, 0.0) / cut.lattice_spacing - self.members[0][1]
@@ -415,7 +423,7 @@ class Operators:
             return rhs / (diagonal[:, None] if rhs.ndim > 1 else diagonal)
         cut = self.problem.cut
         if cut is not None:
-            carries = self.mode != "lattice"
+            carries = self.mode not in CHORD_MODES
             if carries and not cut.has_factor(member, self.weight, self.memory.closure_tag):
                 self.memory.refreshes += 1
             extra = self.memory.closure_diagonal if carries else None
@@ -552,8 +560,10 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
         mode = "nearest"
     predicted = (pen_old + dt * (speed + dt * acceleration_now if coupled else scene.impact_speed)) / c1
     if cut_in_use and problem.contact_radius_at(predicted) < EXACT_CONTACT_CELLS * num.cell_size:
-        # A contact a few cells wide changes too much between lattice positions to interpolate.
-        mode = "exact"
+        # A contact a few cells wide changes too much between lattice positions to interpolate: the exact
+        # operator, without the closure in its factor (a correction of a lattice factor) unless an earlier
+        # step of the first contact found the closure too stiff for that.
+        mode = "exact" if memory.stiff_contact else "contact"
     old = c2 * history.pressure - (c3 * history.previous_pressure if c3 else 0.0)
     remainder = (c2 * history.log_packing - (c3 * history.previous_log_packing if c3 else 0.0)
                  if problem.model.packing_evolution else None)
@@ -701,7 +711,7 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
         response, previous_correction, previous_step_u, refreshes = None, math.inf, math.inf, 0
         previous_length = 1.0
         def response_key():
-            return ops.members, weight, memory.closure_tag if mode != "lattice" else 0
+            return ops.members, weight, memory.closure_tag if mode not in CHORD_MODES else 0
 
         if mode == "lattice" and memory.response_key == response_key():
             # The last step's response to U through the same factors: the speed's Newton step needs only
@@ -711,10 +721,10 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
             # of 1/256 lowered the residual, with the step halved six times).
             response = memory.response
         mixer = AndersonMixer(ANDERSON_DEPTH)
-        carries_closure = (closure or pin is not None) and mode != "lattice"
+        carries_closure = (closure or pin is not None) and mode not in CHORD_MODES
         # The lattice's chord iteration: full steps, alike in every cell (the undrained form's per-cell Newton
         # is not one).
-        lattice_chord = mode == "lattice" and form != "undrained"
+        lattice_chord = mode in CHORD_MODES and form != "undrained"
 
         def finished():
             # (a converged lattice iteration leaves its last state unevaluated: only its bed is read)
@@ -857,7 +867,7 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
                 # t = 0.2 s, 7 % above the converged value), and the undrained form's per-cell Newton
                 # converges unevenly (the gas-state law was met to 4e-5 of its scale instead of 2e-9).
                 return finished()
-            if closure and mode == "lattice" and iteration >= LATTICE_PATIENCE:
+            if closure and mode in CHORD_MODES and iteration >= LATTICE_PATIENCE:
                 return None  # too stiff for the lattice's factors: the closure must be in them
             slow = iteration > 1 and correction > SLOW_CONTRACTION * previous_correction
             if slow and carries_closure and refreshes < MAX_REFRESHES:
@@ -886,7 +896,8 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
         nonlocal mode
         outcome = attempt(mode, start=start)
         if outcome is None:
-            mode = "nearest"
+            memory.stiff_contact |= mode == "contact"
+            mode = "exact" if mode == "contact" else "nearest"
             outcome = attempt(mode, start=start)
         return outcome
 

@@ -19,6 +19,13 @@ positions' solutions (each with the same right-hand side): continuous and
 piecewise linear in delta, its error that of the interpolation, O(s^2) in the
 smooth parts.  Factors are kept for a few recent (position, storage weight,
 diagonal) keys.
+
+A first contact a few cells wide is solved with the operator at delta itself,
+which differs from its nearest lattice position's in a few cells near the
+axis only: it is that position's factor and a Woodbury correction of that
+rank (:class:`LowRankFactor`), exact to round-off, whose columns are solved
+once per lattice factor and cell, so the first contact costs no factorisation
+of its own (dense_water: 44 of the run's 67 before).
 """
 
 from __future__ import annotations
@@ -44,6 +51,39 @@ logger = logging.getLogger(__name__)
 LEAK = 1e-9
 #: Factors kept (the two lattice positions of the current interval, times a few storage weights).
 FACTOR_CACHE_SIZE = 8
+#: An operator off the lattice (a first contact) that differs from its nearest lattice position in at most this
+#: many cells is solved through that position's factor and a correction of that rank, not factorised.  A column
+#: of the correction costs a solve, made once per lattice factor and cell; a factorisation costs 15-20 solves.
+LOW_RANK_CELLS = 64
+#: Lattice factors whose correction columns are kept (the ramp's storage weights come one after the other).
+COLUMN_CACHE_SIZE = 2
+
+
+class LowRankFactor:
+    """(B + U C U^T)^{-1} from B's factor: the lattice position's solve, corrected on the cells S that differ.
+
+    B is the operator of the nearest lattice position, U the columns of the identity on S (m cells), C the
+    m x m difference of the two operators there.  With Z = B^{-1} U, the Woodbury identity in the form that
+    does not invert C, (B + U C U^T)^{-1} = B^{-1} - Z (I + C Z_S)^{-1} C U^T B^{-1}, with Z_S = U^T Z.
+    """
+
+    __slots__ = ("base", "cells", "columns", "coupling")
+
+    def __init__(self, base: tuple, cells: np.ndarray, columns: np.ndarray, difference: np.ndarray):
+        self.base = base            # the factor key of B
+        self.cells = cells          # S
+        self.columns = columns      # Z^T, (m, n)
+        self.coupling = np.linalg.solve(np.eye(len(cells)) + difference @ columns[:, cells].T, difference)
+
+    @property
+    def nnz(self) -> int:
+        return int(self.columns.size)
+
+    def correct(self, base_solution: np.ndarray) -> np.ndarray:
+        """x = y - Z (I + C Z_S)^{-1} C y_S, for y = B^{-1} b ((n,) or (n, k))."""
+        return base_solution - self.columns.T @ (self.coupling @ base_solution[self.cells])
+
+
 class CutOperator:
     """c M(delta) + K(delta) [+ diag(extra)] with the sphere's cover at depth delta cut out, and its solves.
 
@@ -105,6 +145,9 @@ class CutOperator:
                                     shape=(grid.n_cells, grid.n_cells))
         pattern.sort_indices()
         self._csc_indices, self._csc_indptr = pattern.indices, pattern.indptr
+        self._entry_rows, self._entry_cols = rows, cols  # of the concatenated value array's entries
+        self._columns: OrderedDict[tuple, dict] = OrderedDict()  # lattice factor key -> {cell: B^{-1} e_cell}
+        self.n_low_rank_operators = 0  # operators off the lattice solved by a correction of a lattice factor
         self._csc_order = pattern.data.astype(np.int64) - 1  # position in the concatenated value array
         # The upper triangle's part of that pattern (QDLDL reads the upper triangle of a symmetric matrix).
         column = np.repeat(np.arange(grid.n_cells), np.diff(pattern.indptr))
@@ -239,6 +282,13 @@ class CutOperator:
         """The LU of c M_k + K_k (+ diag(extra)); ``tag`` names the extra diagonal's version."""
         key = (k, storage_weight, tag)
         lu = self._factors.get(key)
+        if lu is None and k[0] == "exact" and extra_diagonal is None:
+            lu = self._low_rank_factor(k, storage_weight)
+            if lu is not None:
+                self._factors[key] = lu
+                while len(self._factors) > FACTOR_CACHE_SIZE:
+                    self._retire(self._factors.popitem(last=False)[1])
+                self._count_factor_bytes()
         if lu is None:
             # The sphere's cover first: its geometry is timed as such (DiscreteProblem.geometry_time), not as
             # part of the factorisation, so that the benchmark's shares do not count it twice.
@@ -266,6 +316,46 @@ class CutOperator:
             self._count_factor_bytes()
         else:
             self._factors.move_to_end(key)
+        return lu
+
+    def _low_rank_factor(self, k: tuple, storage_weight: float) -> LowRankFactor | None:
+        """The exact operator k as its nearest lattice position's factor and a low-rank correction, or None."""
+        base = self.member(int(round(max(k[1], 0.0) / self.lattice_spacing)))
+        self._open_parts(k)
+        self._open_parts(base)
+        start = time.perf_counter()
+        difference = self._values(k, storage_weight, None)[0] - self._values(base, storage_weight, None)[0]
+        # The two operators are made by the same arithmetic from the same covers wherever those agree: an entry
+        # differs (exactly nonzero here) only where the sphere's cover moved between the two positions.
+        entries = np.flatnonzero(difference)
+        rows, cols = self._entry_rows[entries], self._entry_cols[entries]
+        cells = np.unique(rows)
+        if len(cells) > LOW_RANK_CELLS:
+            self.factorization_time += time.perf_counter() - start
+            return None
+        small = np.zeros((len(cells), len(cells)))
+        np.add.at(small, (np.searchsorted(cells, rows), np.searchsorted(cells, cols)), difference[entries])
+        self.factorization_time += time.perf_counter() - start
+        base_key = (base, storage_weight, 0)
+        columns = self._columns.get(base_key)
+        if columns is None:
+            columns = self._columns[base_key] = {}
+            while len(self._columns) > COLUMN_CACHE_SIZE:
+                self._columns.popitem(last=False)
+        else:
+            self._columns.move_to_end(base_key)
+        missing = [c for c in cells if c not in columns]
+        if missing:
+            unit = np.zeros((self.grid.n_cells, len(missing)))
+            unit[missing, np.arange(len(missing))] = 1.0
+            solved = self.solve(self.factor(base, storage_weight), unit)
+            for j, c in enumerate(missing):
+                columns[c] = np.ascontiguousarray(solved[:, j])
+        start = time.perf_counter()
+        stacked = np.array([columns[c] for c in cells]).reshape(len(cells), self.grid.n_cells)
+        lu = LowRankFactor(base_key, cells, stacked, small)
+        self.factorization_time += time.perf_counter() - start
+        self.n_low_rank_operators += 1
         return lu
 
     def _ldl_factor(self, matrix: sparse.csc_matrix) -> LDLFactor:
@@ -308,10 +398,15 @@ class CutOperator:
     def _count_factor_bytes(self) -> None:
         """The cached factors' bytes, the spare LDL factor kept for refilling included, and their peak."""
         kept = list(self._factors.values()) + ([self._spare_ldl] if self._spare_ldl is not None else [])
-        self.factor_bytes = sum(f.nnz for f in kept) * FACTOR_ENTRY_BYTES
+        columns = sum(len(c) for c in self._columns.values()) * self.grid.n_cells  # the low-rank columns kept
+        self.factor_bytes = (sum(f.nnz for f in kept) + columns) * FACTOR_ENTRY_BYTES
         self.peak_factor_bytes = max(self.peak_factor_bytes, self.factor_bytes)
 
     def solve(self, lu: Factor, rhs: np.ndarray) -> np.ndarray:
+        if isinstance(lu, LowRankFactor):
+            # (its lattice factor looked up afresh: a dropped one may have been refilled with another operator)
+            base, weight, _ = lu.base
+            return lu.correct(self.solve(self.factor(base, weight), rhs))
         start = time.perf_counter()
         x = lu.solve(rhs)
         self.n_solves += 1 if rhs.ndim == 1 else rhs.shape[1]

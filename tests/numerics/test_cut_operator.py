@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from porefluid.numerics.body import sphere_cover
-from porefluid.numerics.cut_operator import FACTOR_CACHE_SIZE, LEAK, CutOperator
+from porefluid.numerics import cut_operator
+from porefluid.numerics.cut_operator import FACTOR_CACHE_SIZE, LEAK, LOW_RANK_CELLS, CutOperator, LowRankFactor
 from porefluid.numerics.factors import FACTOR_ENTRY_BYTES, factorize
 from porefluid.numerics.grid import build_grid
 from porefluid.numerics.operator import DarcyOperator
@@ -88,11 +89,77 @@ def test_lattice_positions_and_factor_cache(grid):
     assert cut.factor(cut.member(3), 1e5, np.ones(grid.n_cells), tag=1) is not first
     cut.drop_factors(cut.member(3))
     assert cut.factor(cut.member(3), 1e5) is not first
-    # The benchmark's count of factors off the lattice: the exact operators alone.
+    # The benchmark's count of factors off the lattice: the exact operators alone (one with a diagonal of its own:
+    # without one, it is a correction of its lattice position's factor, below).
     assert cut.n_exact_factorizations == 0
-    cut.factor(cut.exact(0.0035), 1e5)
-    cut.factor(cut.exact(0.0035), 1e5)  # cached: no new factorisation
+    cut.factor(cut.exact(0.0035), 1e5, np.ones(grid.n_cells), tag=2)
+    cut.factor(cut.exact(0.0035), 1e5, np.ones(grid.n_cells), tag=2)  # cached: no new factorisation
     assert (cut.n_exact_factorizations, cut.n_factorizations) == (1, 4)
+
+
+def solvers():
+    try:
+        import qdldl  # noqa: F401
+    except ImportError:
+        return ["superlu"]
+    return ["superlu", "qdldl"]
+
+
+@pytest.mark.parametrize("linear_solver", solvers())
+def test_an_operator_off_the_lattice_is_a_correction_of_its_lattice_factor(grid, linear_solver):
+    """A first contact's exact operator, solved through the nearest lattice position's factor and a Woodbury
+    correction on the cells where the two differ, is the exact operator's own solve (to round-off), and costs
+    no factorisation of its own."""
+    cut = make_with(grid, linear_solver)
+    rng = np.random.default_rng(7)
+    rhs = rng.standard_normal((grid.n_cells, 2))
+    weight = 3e5
+    for penetration in (0.0, 1e-5, 1.2e-4, 3.1e-4, 0.0011, 0.0035):
+        before = cut.n_factorizations
+        lu = cut.factor(cut.exact(penetration), weight)
+        assert isinstance(lu, LowRankFactor) and cut.n_exact_factorizations == 0
+        assert cut.n_factorizations - before <= 1  # at most its lattice position's factor
+        assert len(lu.cells) <= LOW_RANK_CELLS
+        matrix = cut.matrix(cut.exact(penetration), weight)
+        x = cut.solve(lu, rhs)
+        expected = factorize(matrix).solve(rhs)
+        np.testing.assert_allclose(x, expected, rtol=0, atol=1e-10 * np.abs(expected).max())
+        np.testing.assert_allclose(cut.solve(lu, rhs[:, 0]), expected[:, 0], rtol=0,
+                                   atol=1e-10 * np.abs(expected).max())
+    assert cut.n_low_rank_operators == 6
+    # Its lattice factor dropped (and, with QDLDL, refilled with another operator): still the right solve.
+    lu = cut.factor(cut.exact(3.1e-4), weight)
+    for i in range(FACTOR_CACHE_SIZE + 2):
+        cut.factor(cut.member(30 + i), weight)
+    expected = factorize(cut.matrix(cut.exact(3.1e-4), weight)).solve(rhs)
+    np.testing.assert_allclose(cut.solve(lu, rhs), expected, rtol=0, atol=1e-10 * np.abs(expected).max())
+
+
+def test_an_operator_too_far_from_the_lattice_is_factorised(grid, monkeypatch):
+    monkeypatch.setattr(cut_operator, "LOW_RANK_CELLS", 3)
+    cut = make(grid)
+    assert isinstance(cut.factor(cut.exact(1.2e-4), 3e5), LowRankFactor)  # 2 cells differ from delta = 0
+    lu = cut.factor(cut.exact(0.0035), 3e5)  # 8 cells differ from the position at 3.75 mm
+    assert not isinstance(lu, LowRankFactor) and cut.n_exact_factorizations == 1
+    x = cut.solve(lu, np.ones(grid.n_cells))
+    assert np.linalg.norm(cut.matrix(cut.exact(0.0035), 3e5) @ x - 1.0) < 1e-10 * np.sqrt(grid.n_cells)
+
+
+def test_a_first_contact_costs_no_factorisation_of_its_own(monkeypatch):
+    """dense_water's first contact (the exact operator, closure out of the factor): its operators are corrections
+    of lattice factors, and the run is the one whose exact operators are each factorised, to round-off."""
+    from porefluid import run_scenario
+
+    overrides = ["numerics.cell_size=0.0015", "output.end_time=0.0005", "output.snapshots=0"]
+    low_rank = run_scenario(load_scenario(SCENARIOS / "dense_water.toml", overrides))
+    monkeypatch.setattr(cut_operator, "LOW_RANK_CELLS", 0)
+    factorised = run_scenario(load_scenario(SCENARIOS / "dense_water.toml", overrides))
+    assert low_rank.diagnostics["n_exact_factorizations"] == 0
+    assert factorised.diagnostics["n_exact_factorizations"] > 10
+    assert low_rank.diagnostics["n_factorizations"] < factorised.diagnostics["n_factorizations"] - 10
+    for key in ("penetration", "velocity", "contact_pressure"):
+        expected = factorised.trajectory[key]
+        np.testing.assert_allclose(low_rank.trajectory[key], expected, rtol=0, atol=1e-9 * np.abs(expected).max())
 
 
 
