@@ -55,7 +55,8 @@ FACTOR_CACHE_SIZE = 8
 #: many cells is solved through that position's factor and a correction of that rank, not factorised.  A column
 #: of the correction costs a solve, made once per lattice factor and cell; a factorisation costs 15-20 solves.
 LOW_RANK_CELLS = 64
-#: Lattice factors whose correction columns are kept (the ramp's storage weights come one after the other).
+#: Lattice factors whose correction columns are kept, and corrections kept (the ramp's storage weights come one
+#: after the other).
 COLUMN_CACHE_SIZE = 2
 
 
@@ -147,6 +148,7 @@ class CutOperator:
         self._csc_indices, self._csc_indptr = pattern.indices, pattern.indptr
         self._entry_rows, self._entry_cols = rows, cols  # of the concatenated value array's entries
         self._columns: OrderedDict[tuple, dict] = OrderedDict()  # lattice factor key -> {cell: B^{-1} e_cell}
+        self._low_rank: OrderedDict[tuple, LowRankFactor] = OrderedDict()
         self.n_low_rank_operators = 0  # operators off the lattice solved by a correction of a lattice factor
         self._csc_order = pattern.data.astype(np.int64) - 1  # position in the concatenated value array
         # The upper triangle's part of that pattern (QDLDL reads the upper triangle of a symmetric matrix).
@@ -283,12 +285,17 @@ class CutOperator:
         key = (k, storage_weight, tag)
         lu = self._factors.get(key)
         if lu is None and k[0] == "exact" and extra_diagonal is None:
-            lu = self._low_rank_factor(k, storage_weight)
+            lu = self._low_rank.get(key)
+            if lu is None:
+                lu = self._low_rank_factor(k, storage_weight)
             if lu is not None:
-                self._factors[key] = lu
-                while len(self._factors) > FACTOR_CACHE_SIZE:
-                    self._retire(self._factors.popitem(last=False)[1])
+                # Kept apart from the factors: an operator at one step's penetration is not asked for at the next,
+                # and the factors' cache must drop real factors, which refill (a correction is not one).
+                self._low_rank[key] = lu
+                while len(self._low_rank) > COLUMN_CACHE_SIZE:
+                    self._low_rank.popitem(last=False)
                 self._count_factor_bytes()
+                return lu
         if lu is None:
             # The sphere's cover first: its geometry is timed as such (DiscreteProblem.geometry_time), not as
             # part of the factorisation, so that the benchmark's shares do not count it twice.
@@ -397,7 +404,8 @@ class CutOperator:
 
     def _count_factor_bytes(self) -> None:
         """The cached factors' bytes, the spare LDL factor kept for refilling included, and their peak."""
-        kept = list(self._factors.values()) + ([self._spare_ldl] if self._spare_ldl is not None else [])
+        kept = (list(self._factors.values()) + list(self._low_rank.values())
+                + ([self._spare_ldl] if self._spare_ldl is not None else []))
         columns = sum(len(c) for c in self._columns.values()) * self.grid.n_cells  # the low-rank columns kept
         self.factor_bytes = (sum(f.nnz for f in kept) + columns) * FACTOR_ENTRY_BYTES
         self.peak_factor_bytes = max(self.peak_factor_bytes, self.factor_bytes)
