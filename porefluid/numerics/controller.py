@@ -212,6 +212,8 @@ class Simulation:
             tracker.finish(state)
         diagnostics = {"stop_reason": stop_reason, "n_steps": step, "wall_time": time.perf_counter() - wall_start,
                        "closure_refreshes": memory.refreshes, "stiff_steps": memory.stiff_steps,
+                       "round_off_stops": memory.round_off_stops,
+                       "round_off_correction": memory.round_off_correction,
                        "rejected_steps": rejected_steps,
                        # Solves beyond a step's first that a change of the cells held at the cavitation bound cost.
                        "cavitation_extra_passes": extra_passes,
@@ -232,6 +234,19 @@ class Simulation:
         warning = (f"the sphere's tip reached {deepest:.4g} m, below the {planned:.4g} m its path cells were "
                    f"planned for (numerics.path_depth = {num.path_depth:.4g} m less the core): set "
                    f"numerics.path_depth to at least {deepest + num.core_size:.4g} m")
+        logger.warning("%s: %s", self.scene.name, warning)
+        return (warning,)
+
+    def _round_off_warnings(self, diagnostics) -> tuple[str, ...]:
+        """A warning, logged, if steps stopped at their iteration's round-off floor, short of the tolerances."""
+        stops = diagnostics["round_off_stops"]
+        if not stops:
+            return ()
+        num = self.scene.numerics
+        warning = (f"{stops} of {diagnostics['n_steps']} steps stopped at their iteration's round-off floor (relative "
+                   f"corrections up to {diagnostics['round_off_correction']:.2g}), short of numerics.closure_tolerance "
+                   f"= {num.closure_tolerance:.3g} or coupling_tolerance = {num.coupling_tolerance:.3g}: tolerances "
+                   f"below about 1e-11 buy nothing here")
         logger.warning("%s: %s", self.scene.name, warning)
         return (warning,)
 
@@ -272,7 +287,8 @@ class Simulation:
             "linear_solver": op.linear_solver,  # (the operator's own: what its factors were made with)
             "time_order": scene.numerics.time_order,
             # Doubts about the result itself (porefluid.scenario.feasibility.validity_warnings), kept with it.
-            "validity_warnings": " | ".join(self.feasibility.warnings + self._path_warnings(arrays))})
+            "validity_warnings": " | ".join(self.feasibility.warnings + self._path_warnings(arrays)
+                                            + self._round_off_warnings(diagnostics))})
         logger.info("%s: %s after %d steps, %.3g s wall", scene.name, diagnostics["stop_reason"],
                     diagnostics["n_steps"], diagnostics["wall_time"])
         shape = (len(snapshots.times), problem.grid.n_z, problem.grid.n_r)

@@ -59,6 +59,12 @@ STIFF_MIXING = True
 ESTIMATE_CONTRACTION = 0.5
 #: Iterations the lattice (factors without the closure) gets before the closure goes into the factors.
 LATTICE_PATIENCE = 12
+#: Relative corrections (of the fields, and of U to V) below which a chord iteration that stops contracting has
+#: reached its round-off floor (the operators' conditioning times the machine epsilon: the corrections of
+#: dense_water at D/96 stall at 1.0e-12 to 1.3e-12).  It stops there: a tolerance below that floor would otherwise
+#: exhaust the lattice's patience and switch the step to the nearest position's factor, another discretisation
+#: (at D/48 with closure_tolerance = 1e-14, 683 of 794 steps, and the max deceleration 5.6 % higher).
+ROUND_OFF_FLOOR = 1e-10
 #: Steps in a row the lattice's iteration may stop after its first correction, judged on the contraction last
 #: measured, before a step iterates twice again to measure it afresh.
 FIRST_ITERATION_STOPS = 8
@@ -133,6 +139,8 @@ class SolverMemory:
     contraction: tuple | None = None  # (speed, fields): the last lattice step's measured contraction
     first_iteration_stops: int = 0    # steps in a row stopped on it since it was measured
     stiff_contact: bool = False       # a first contact's closure was too stiff for factors without it
+    round_off_stops: int = 0          # steps whose chord iteration stopped at its round-off floor
+    round_off_correction: float = 0.0  # the largest relative field correction such a stop left
 
 
 @dataclass(frozen=True)
@@ -866,6 +874,16 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
                 # shortened (taken as contraction, it let loose_water's 5 cm probe ring for 25 steps at
                 # t = 0.2 s, 7 % above the converged value), and the undrained form's per-cell Newton
                 # converges unevenly (the gas-state law was met to 4e-5 of its scale instead of 2e-9).
+                return finished()
+            if (lattice_chord and iteration > 2 and correction <= ROUND_OFF_FLOOR
+                    and correction > SLOW_CONTRACTION * previous_correction
+                    and change_u <= ROUND_OFF_FLOOR * scene.impact_speed):
+                # The fields' corrections stopped shrinking far below any stiff closure's stall: they are as
+                # converged as the arithmetic allows (U follows them; its own changes shrink unevenly, so they
+                # are not judged on), and the tolerance asked for is below that (numerics.closure_tolerance or
+                # coupling_tolerance): the step is taken as it is, and the run says so (Simulation's warnings).
+                memory.round_off_stops += 1
+                memory.round_off_correction = max(memory.round_off_correction, correction)
                 return finished()
             if closure and mode in CHORD_MODES and iteration >= LATTICE_PATIENCE:
                 return None  # too stiff for the lattice's factors: the closure must be in them

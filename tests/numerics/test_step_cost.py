@@ -86,6 +86,25 @@ def test_the_first_iteration_stop_saves_iterations_at_the_same_result():
     assert_cheaper_at_the_same_result(default, twice, 0.98)
 
 
+#: dense_water at D/48 for 1 ms, with tolerances below what its arithmetic resolves (corrections stall at ~1e-12).
+BELOW_ROUND_OFF = ["numerics.closure_tolerance=1e-14", "numerics.coupling_tolerance=1e-15"]
+ROUND_OFF_SCENE = QUIET + ["numerics.cell_size=0.000525", "output.end_time=0.001"]
+
+
+def test_a_tolerance_below_the_round_off_floor_keeps_the_discretisation():
+    """A tolerance the arithmetic cannot reach stops each step at its floor, and the run's warnings say so; the
+    lattice is not given up for the stiff mode's nearest-position factor, another discretisation (before, 187 of
+    this scene's 298 steps ran on it, and its max deceleration came out 5.6 % higher: 1539.6 against 1458.5 m/s^2)."""
+    default = run("dense_water.toml", ROUND_OFF_SCENE)
+    tight = run("dense_water.toml", ROUND_OFF_SCENE + BELOW_ROUND_OFF)
+    d = tight.diagnostics
+    assert d["stiff_steps"] == 0 and d["round_off_stops"] > 10
+    assert 0.0 < d["round_off_correction"] <= cs.ROUND_OFF_FLOOR
+    assert "round-off floor" in d["validity_warnings"]
+    assert default.diagnostics["round_off_stops"] == 0 and "round-off" not in default.diagnostics["validity_warnings"]
+    assert_same_summary(tight, default, rtol=1e-6)
+
+
 def test_the_first_iteration_error_is_the_contraction_s_estimate_with_its_margin():
     # theta / (1 - theta) raised to 0.8 (RADAU5's margin), times the change.
     assert cs.first_iteration_error(1e-6, 0.2) == pytest.approx(1e-6 * 0.25 ** 0.8, rel=1e-12)
