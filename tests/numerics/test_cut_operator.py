@@ -11,6 +11,7 @@ from porefluid.numerics.grid import build_grid
 from porefluid.numerics.operator import DarcyOperator
 from porefluid.numerics.problem import DiscreteProblem
 from porefluid.scenario import load_scenario, resolve
+from tests.numerics.test_factors import solvers
 from tests.paths import SCENARIOS
 
 D = 0.0252
@@ -95,14 +96,6 @@ def test_lattice_positions_and_factor_cache(grid):
     cut.factor(cut.exact(0.0035), 1e5, np.ones(grid.n_cells), tag=2)
     cut.factor(cut.exact(0.0035), 1e5, np.ones(grid.n_cells), tag=2)  # cached: no new factorisation
     assert (cut.n_exact_factorizations, cut.n_factorizations) == (1, 4)
-
-
-def solvers():
-    try:
-        import qdldl  # noqa: F401
-    except ImportError:
-        return ["superlu"]
-    return ["superlu", "qdldl"]
 
 
 @pytest.mark.parametrize("linear_solver", solvers())
