@@ -605,9 +605,19 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
         previous_fields = dict(zip(memory.members, memory.fields))
         older_fields = dict(zip(memory.older_members, memory.older_fields))
         oldest_fields = dict(zip(memory.oldest_members, memory.oldest_fields))
+        if ops.members[0] is not None and ops.members[0][0] == "exact":
+            # The exact operator moves with the sphere: the last steps' exact operators are its past (their
+            # fields are continuous in the penetration), so it is extrapolated in time as a lattice position's
+            # field is.  (From the last pressure alone, a first contact's first correction was 10-100 % of the
+            # field, and its steps took 4.3 iterations: beads500_ucon at D/32.)
+            for fields_of in (previous_fields, older_fields, oldest_fields):
+                past = [m for m in fields_of if m is not None and m[0] == "exact"]
+                if len(past) == 1:
+                    fields_of[ops.members[0]] = fields_of[past[0]]
+
         def extrapolated(key):
             """The field of operator ``key`` extrapolated in time through its last three, two or one fields."""
-            if (mode == "lattice" and key in older_fields and key in oldest_fields
+            if (mode in CHORD_MODES and key in older_fields and key in oldest_fields
                     and memory.last_step and memory.older_step):
                 # Quadratic (Lagrange through the last three fields): the field moves smoothly while the
                 # sphere stays in the lattice interval, and a closer start is an iteration less.
