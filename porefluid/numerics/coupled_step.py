@@ -371,9 +371,10 @@ class Operators:
     interpolation of two solutions only pins their mean.  ``"contact"``: the cut
     operator at the predicted penetration itself (a first contact a few cells
     wide changes too much between lattice positions to interpolate), without
-    the closure's diagonal, so that it is a low-rank correction of a lattice
-    factor (:class:`porefluid.numerics.cut_operator.LowRankFactor`) and costs
-    no factorisation.  ``"exact"``: that operator with the closure's diagonal
+    the closure's diagonal, so that it can be a low-rank correction of a
+    lattice factor (:class:`porefluid.numerics.cut_operator.LowRankFactor`,
+    where the two differ in few cells) and cost no factorisation of its own.
+    ``"exact"``: that operator with the closure's diagonal
     in its factor (where the first contact's closure is too stiff for
     ``"contact"``) or the cavitation's pinned rows.
     """
