@@ -53,7 +53,8 @@ LEAK = 1e-9
 FACTOR_CACHE_SIZE = 8
 #: An operator off the lattice (a first contact) that differs from its nearest lattice position in at most this
 #: many cells is solved through that position's factor and a correction of that rank, not factorised.  A column
-#: of the correction costs a solve, made once per lattice factor and cell; a factorisation costs 15-20 solves.
+#: of the correction costs a solve, made once per lattice factor and cell; a factorisation costs 11 solves (a
+#: QDLDL refill at D/32) to 45 (a new QDLDL factor at D/96).
 LOW_RANK_CELLS = 64
 #: Lattice factors whose correction columns are kept, and corrections kept (the ramp's storage weights come one
 #: after the other).
@@ -414,7 +415,11 @@ class CutOperator:
         if isinstance(lu, LowRankFactor):
             # (its lattice factor looked up afresh: a dropped one may have been refilled with another operator)
             base, weight, _ = lu.base
-            return lu.correct(self.solve(self.factor(base, weight), rhs))
+            y = self.solve(self.factor(base, weight), rhs)
+            start = time.perf_counter()
+            x = lu.correct(y)
+            self.solve_time += time.perf_counter() - start  # (the correction is part of the solve's cost)
+            return x
         start = time.perf_counter()
         x = lu.solve(rhs)
         self.n_solves += 1 if rhs.ndim == 1 else rhs.shape[1]
