@@ -730,9 +730,11 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
         response, previous_correction, previous_step_u, refreshes = None, math.inf, math.inf, 0
         previous_length = 1.0
         def response_key():
-            return ops.members, weight, memory.closure_tag if mode not in CHORD_MODES else 0
+            # (the contact mode's operator moves with the sphere, continuously: its last response is its own)
+            members = ("contact",) if mode == "contact" else ops.members
+            return members, weight, memory.closure_tag if mode not in CHORD_MODES else 0
 
-        if mode == "lattice" and memory.response_key == response_key():
+        if mode in CHORD_MODES and memory.response_key == response_key():
             # The last step's response to U through the same factors: the speed's Newton step needs only
             # its direction, which changes little from one step to the next (measured: the same iterations,
             # a second right-hand side less a step).  Not in the stiff modes: there the line search needs a
