@@ -136,7 +136,7 @@ def _suite(args) -> int:
     for r in suite["rows"]:
         print(f"  {r['label']}: {_shares(r)}")
     for r in suite["rows"]:
-        if r["fipy_step_over_porefluid_step"] == r["fipy_step_over_porefluid_step"]:  # not nan: FiPy ran beside it
+        if not math.isnan(r["fipy_step_over_porefluid_step"]):  # FiPy ran beside this row
             print(f"  FiPy eq.solve per step / porefluid step ({r['label']}): {r['fipy_step_over_porefluid_step']:.2f}")
     if suite["growth"]:
         cells = ", ".join(f"D/{g['cells_per_diameter']} {g['n_cells']} cells {g['cpu_time_per_step'] * ms:.2f} ms "

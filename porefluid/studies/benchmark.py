@@ -289,8 +289,9 @@ def _fipy_step_time(problem, scene, rhs, max_time_step: float, fipy_steps: int) 
     return _repeat(fipy_step, minimum_time=0.0, minimum_repeats=fipy_steps)
 
 
-#: Issue 9's scenes: (label, scenario file, --set overrides, with FiPy's eq.solve beside it).  The deep scene is the loose bed, shortened to
-#: 0.1 s (the sphere reaches the bottom, 3.77 D, at 66 ms) and on D/32 cells, so the whole set runs in about a minute.
+#: Issue 9's scenes: (label, scenario file, --set overrides, with FiPy's eq.solve beside it).  The deep scene
+#: is the loose bed, shortened to 0.1 s (the sphere reaches the bottom, 3.77 D, at 66 ms) and on D/32 cells, so
+#: the whole set runs in about a minute.
 #: FiPy runs beside the default model and beside the paper preset: the scene issue 9 was written on (its
 #: 12 544 cells, 639 steps and 14 factorisations), so its "30x ahead of FiPy" reads on that row too.
 SUITE = (

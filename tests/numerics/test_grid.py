@@ -1,4 +1,7 @@
-"""porefluid.numerics.grid: the FiPy mesh's geometry, probe interpolation (the spacing: tests/scenario/test_spacing.py)."""
+"""porefluid.numerics.grid: the FiPy mesh's geometry, probe interpolation.
+
+(The graded spacing it is built on: tests/scenario/test_spacing.py.)
+"""
 
 import numpy as np
 import pytest
