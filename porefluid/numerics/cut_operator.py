@@ -41,7 +41,7 @@ import scipy.sparse as sparse
 import scipy.sparse.linalg as sparse_linalg
 
 from .body import BodyCover
-from .factors import FACTOR_ENTRY_BYTES, Factor, LDLFactor, check_linear_solver, factorize
+from .factors import FACTOR_ENTRY_BYTES, Factor, LDLFactor, check_linear_solver, factorize, woodbury_coupling
 from .grid import AxisymmetricGrid
 from .operator import assemble_diffusion_matrix
 
@@ -75,7 +75,7 @@ class LowRankFactor:
         self.base = base            # the factor key of B
         self.cells = cells          # S
         self.columns = columns      # Z^T, (m, n)
-        self.coupling = np.linalg.solve(np.eye(len(cells)) + difference @ columns[:, cells].T, difference)
+        self.coupling = woodbury_coupling(columns[:, cells], difference)
 
     @property
     def nnz(self) -> int:

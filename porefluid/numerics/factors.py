@@ -17,7 +17,7 @@ import scipy.sparse as sparse
 import scipy.sparse.linalg as sparse_linalg
 
 __all__ = ["FACTOR_ENTRY_BYTES", "LINEAR_SOLVERS", "Factor", "LDLFactor", "check_linear_solver", "factorize",
-           "factorize_spd"]
+           "factorize_spd", "woodbury_coupling"]
 
 #: Bytes a factor entry takes (a float64 value and an int32 row index).
 FACTOR_ENTRY_BYTES = 12
@@ -90,6 +90,18 @@ class LDLFactor:
         if rhs.ndim == 1:
             return self.solver.solve(rhs)
         return np.column_stack([self.solver.solve(np.ascontiguousarray(rhs[:, k])) for k in range(rhs.shape[1])])
+
+
+def woodbury_coupling(responses_on_cells: np.ndarray, difference: np.ndarray) -> np.ndarray:
+    """(I + C Z_S)^{-1} C, the small matrix of a low-rank correction of a factored operator B.
+
+    For B + U C U^T, with U the identity's columns on m cells S, C the m x m change there and Z = B^{-1} U
+    (``responses_on_cells`` = Z_S^T = (U^T Z)^T, the responses' values on S, shape (m, m)), the Woodbury
+    identity in the form that does not invert C: (B + U C U^T)^{-1} b = y - Z (I + C Z_S)^{-1} C y_S with
+    y = B^{-1} b.  Both operators use it: the paper's disc (C the closed surface conductances, diagonal) and
+    the cut operator's first contact (:class:`porefluid.numerics.cut_operator.LowRankFactor`).
+    """
+    return np.linalg.solve(np.eye(len(difference)) + difference @ responses_on_cells.T, difference)
 
 
 def factorize_spd(matrix: sparse.csc_matrix, linear_solver: str, spare: LDLFactor | None = None) -> Factor | LDLFactor:

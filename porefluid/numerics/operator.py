@@ -22,7 +22,7 @@ from collections import OrderedDict
 import numpy as np
 import scipy.sparse as sparse
 
-from .factors import Factor, LDLFactor, check_linear_solver, factorize_spd
+from .factors import Factor, LDLFactor, check_linear_solver, factorize_spd, woodbury_coupling
 from .grid import AxisymmetricGrid, fipy
 
 logger = logging.getLogger(__name__)
@@ -174,13 +174,12 @@ class DarcyOperator:
         if count:
             if np.any(closed_fraction[:count] <= 0.0):
                 raise ValueError("the closed surface cells must be a prefix from the axis")
+            # The contact closes part of each covered face: the diagonal falls by that conductance there.
             reduction = closed_fraction[:count] * self.top_conductance[:count]
             responses = self._columns_for(storage_weight, lu, count)  # (count, n_cells)
             rows = self.top_cells[:count]
-            small = np.eye(count) - reduction[:, None] * responses[:, rows].T
-            scaled = reduction[:, None] * solution[rows] if rhs.ndim > 1 else reduction * solution[rows]
-            correction = np.linalg.solve(small, scaled)
-            solution = solution + (responses.T @ correction)
+            coupling = woodbury_coupling(responses[:, rows], np.diag(-reduction))
+            solution = solution - responses.T @ (coupling @ solution[rows])
         self.solve_time += time.perf_counter() - start
         return solution
 
