@@ -907,11 +907,12 @@ def verify_result(path: str | Path, allow_unsealed_version_1: bool = False) -> i
         raise ResultFileError(path, f"is corrupt: {type(exc).__name__}: {exc}") from None
 
 
-def read_result(path: str | Path) -> StoredResult:
+def read_result(path: str | Path, strict: bool = False) -> StoredResult:
     """Read a whole result file (format version 1 or 2), by the current format's dataset names.
 
     The file is verified first (:func:`verify_result` with the readers' rule: a
-    version 1 file of porefluid 0.2.0, which has no digest, is read as it is).
+    version 1 file of porefluid 0.2.0, which has no digest, is read as it is;
+    ``strict``: with the sweeps' rule, which refuses it, in the same pass).
 
     Raises
     ------
@@ -920,7 +921,7 @@ def read_result(path: str | Path) -> StoredResult:
         format version this code does not know, incomplete or corrupt.
     """
     path = Path(path)
-    version = verify_result(path, allow_unsealed_version_1=True)
+    version = verify_result(path, allow_unsealed_version_1=not strict)
     try:
         with h5py.File(path, "r") as f:
             attributes = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in f.attrs.items()}

@@ -364,6 +364,11 @@ def sweep_speedup(scenario, n_scenes: int = SWEEP_SCENES, workers: int = 2) -> d
     Each copy has its own label, so the sweep runs every one (equal scenes would be run once); each
     pass writes into its own temporary folder, so neither reuses the other's results.  The parallel
     pass pays the workers' start-up (a spawned interpreter each), as a user's sweep does.
+
+    The loss against ``workers`` x is split in two, from each scene's own wall time: how much longer the
+    scenes take side by side than one at a time (``side_by_side_slowdown``: the cores share their caches and
+    memory bus), and the pool's own time (``pool_overhead``: the parallel pass less its scenes' time spread
+    evenly over the workers), without which the speed-up would be ``speedup_without_pool_overhead``.
     """
     import dataclasses
     import tempfile
@@ -372,7 +377,7 @@ def sweep_speedup(scenario, n_scenes: int = SWEEP_SCENES, workers: int = 2) -> d
 
     scenes = [(dataclasses.replace(scenario, name=f"{scenario.name}_{k}"), f"{scenario.name} copy {k}")
               for k in range(n_scenes)]
-    times = {}
+    times, scene_times = {}, {}
     for count in (1, workers):
         with tempfile.TemporaryDirectory(prefix="porefluid-sweep-speedup-") as folder:
             start = time.perf_counter()
@@ -382,8 +387,14 @@ def sweep_speedup(scenario, n_scenes: int = SWEEP_SCENES, workers: int = 2) -> d
         if failed:
             raise RuntimeError(f"sweep speed-up: scene {failed[0].scene.label!r} {failed[0].status}: "
                                f"{failed[0].error}")
+        # Each scene's own wall time where it ran (set-up, time loop, result file): what is left of the
+        # pass is the pool's, the workers' start-up (a spawned interpreter importing porefluid) and shut-down.
+        scene_times[count] = sum(o.wall_time for o in outcomes)
+    busy = scene_times[workers] / workers  # the parallel pass, were its scenes spread evenly and the pool free
     return {"n_scenes": n_scenes, "workers": workers, "serial_time": times[1], "parallel_time": times[workers],
-            "speedup": times[1] / times[workers], "load_average": os.getloadavg()[0]}
+            "speedup": times[1] / times[workers], "load_average": os.getloadavg()[0],
+            "side_by_side_slowdown": scene_times[workers] / scene_times[1],
+            "pool_overhead": times[workers] - busy, "speedup_without_pool_overhead": times[1] / busy}
 
 
 def whole_run_time(scenario_path, extra_sets=()) -> dict:

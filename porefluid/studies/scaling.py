@@ -115,12 +115,17 @@ def points_of(sweep) -> list[ScalingPoint]:
         Naming the scenes without a complete result (failed or not run).
     """
     from ..numerics import SimulationError
-    from ..results.files import is_complete_result, read_result
+    from ..results.files import ResultFileError, read_result
 
-    missing = [scene.label for scene in sweep.scenes if not is_complete_result(scene.result_path)]
+    stored, missing = [], []
+    for scene in sweep.scenes:
+        try:
+            stored.append(read_result(scene.result_path, strict=True))  # (the sweeps' rule, verified once)
+        except ResultFileError:
+            missing.append(scene.label)
     if missing:
         raise SimulationError(f"scaling: no complete result for {', '.join(missing)} (see {sweep.summary_path})")
-    return [point_of(read_result(scene.result_path), scene.scenario, scene.label) for scene in sweep.scenes]
+    return [point_of(result, scene.scenario, scene.label) for result, scene in zip(stored, sweep.scenes)]
 
 
 def simulate_many(scenarios_and_labels, workers: int | None = None, output_dir: str | Path | None = None,

@@ -785,7 +785,7 @@ def _run_in_pool(pending: Sequence[SweepScene], workers: int, record, progress=N
 
 # --------------------------------------------------------------------------- summary
 def _row_of(scene: SweepScene, outcome: SceneOutcome | None) -> dict:
-    from ..results.files import ResultFileError, read_result, verify_result
+    from ..results.files import ResultFileError, read_result
 
     row = {column: "" for column in SUMMARY_COLUMNS}
     row.update(scene=scene.name, label=scene.label, file=str(scene.result_path),
@@ -797,9 +797,8 @@ def _row_of(scene: SweepScene, outcome: SceneOutcome | None) -> dict:
     if os.path.lexists(scene.result_path):
         try:
             # The sweeps' rule (strict verify_result): an unsealed version 1 file is no result of the
-            # sweep, as its scene was run again.
-            verify_result(scene.result_path)
-            stored = read_result(scene.result_path)
+            # sweep, as its scene was run again.  (Verified once: a file's digests cost 0.1 s at D/96.)
+            stored = read_result(scene.result_path, strict=True)
         except ResultFileError as exc:  # a damaged file is a row of the table, never a crash of it
             problem = f"result file {exc.problem}"
     if stored is not None:

@@ -227,6 +227,8 @@ def test_a_version_1_file_is_still_read():
     assert verify_result(VERSION_1_FILE, allow_unsealed_version_1=True) == 1
     with pytest.raises(ResultFileError, match="no completion marker"):
         verify_result(VERSION_1_FILE)
+    with pytest.raises(ResultFileError, match="no completion marker"):
+        read_result(VERSION_1_FILE, strict=True)  # the sweeps' reading, verified once with their rule
 
 
 def test_a_newer_format_version_is_refused_by_name(tmp_path):
