@@ -164,6 +164,8 @@ def _suite(args) -> int:
               f"{sweep['workers']}: -j {sweep['workers']} is {sweep['speedup']:.2f}x -j 1 "
               f"(load average {sweep['load_average']:.2f} at the end)")
         print(f"  of which: the scenes took {sweep['side_by_side_slowdown']:.2f}x as long side by side as one at "
-              f"a time, and the pool's start-up and shut-down (spawned interpreters importing porefluid) "
-              f"{sweep['pool_overhead']:.1f} s; without that, {sweep['speedup_without_pool_overhead']:.2f}x")
+              f"a time; the sweep's bookkeeping (lock, summary) {sweep['bookkeeping_time']:.1f} s a pass; the "
+              f"pool's start-up and shut-down (spawned interpreters importing porefluid) "
+              f"{sweep['pool_overhead']:.1f} s, without which -j {sweep['workers']} would be "
+              f"{sweep['speedup_without_pool_overhead']:.2f}x")
     return 0

@@ -365,10 +365,12 @@ def sweep_speedup(scenario, n_scenes: int = SWEEP_SCENES, workers: int = 2) -> d
     pass writes into its own temporary folder, so neither reuses the other's results.  The parallel
     pass pays the workers' start-up (a spawned interpreter each), as a user's sweep does.
 
-    The loss against ``workers`` x is split in two, from each scene's own wall time: how much longer the
-    scenes take side by side than one at a time (``side_by_side_slowdown``: the cores share their caches and
-    memory bus), and the pool's own time (``pool_overhead``: the parallel pass less its scenes' time spread
-    evenly over the workers), without which the speed-up would be ``speedup_without_pool_overhead``.
+    The loss against ``workers`` x is split, from each scene's own wall time: how much longer the scenes
+    take side by side than one at a time (``side_by_side_slowdown``: the cores share their caches and memory
+    bus); the sweep's bookkeeping, which neither pass spreads (``bookkeeping_time``: the serial pass less its
+    scenes); and the pool's own time (``pool_overhead``: what the parallel pass spends beyond its scenes
+    spread evenly over the workers and that bookkeeping), without which the speed-up would be
+    ``speedup_without_pool_overhead``.
     """
     import dataclasses
     import tempfile
@@ -387,14 +389,17 @@ def sweep_speedup(scenario, n_scenes: int = SWEEP_SCENES, workers: int = 2) -> d
         if failed:
             raise RuntimeError(f"sweep speed-up: scene {failed[0].scene.label!r} {failed[0].status}: "
                                f"{failed[0].error}")
-        # Each scene's own wall time where it ran (set-up, time loop, result file): what is left of the
-        # pass is the pool's, the workers' start-up (a spawned interpreter importing porefluid) and shut-down.
+        # Each scene's own wall time where it ran (set-up, time loop, result file).
         scene_times[count] = sum(o.wall_time for o in outcomes)
-    busy = scene_times[workers] / workers  # the parallel pass, were its scenes spread evenly and the pool free
+    # What a pass spends outside its scenes (spread evenly over the workers): the sweep's own bookkeeping
+    # (its lock, the summary table, which reads every result back) in both, and in the parallel one also
+    # the pool's: the workers' start-up (a spawned interpreter importing porefluid) and shut-down.
+    bookkeeping = times[1] - scene_times[1]
+    pool = times[workers] - scene_times[workers] / workers - bookkeeping
     return {"n_scenes": n_scenes, "workers": workers, "serial_time": times[1], "parallel_time": times[workers],
             "speedup": times[1] / times[workers], "load_average": os.getloadavg()[0],
-            "side_by_side_slowdown": scene_times[workers] / scene_times[1],
-            "pool_overhead": times[workers] - busy, "speedup_without_pool_overhead": times[1] / busy}
+            "side_by_side_slowdown": scene_times[workers] / scene_times[1], "bookkeeping_time": bookkeeping,
+            "pool_overhead": pool, "speedup_without_pool_overhead": times[1] / (times[workers] - pool)}
 
 
 def whole_run_time(scenario_path, extra_sets=()) -> dict:

@@ -127,9 +127,9 @@ def test_sweep_speedup_runs_every_copy_on_each_worker_count():
     assert sweep["speedup"] == pytest.approx(sweep["serial_time"] / sweep["parallel_time"], rel=1e-12)
     # The split of the loss: the scenes' own time side by side, and the pool's (its workers import porefluid,
     # a good part of a second, which the serial pass, run in this process, does not pay).
-    assert sweep["side_by_side_slowdown"] > 0.5
-    busy = sweep["serial_time"] / sweep["speedup_without_pool_overhead"]
-    assert sweep["parallel_time"] == pytest.approx(busy + sweep["pool_overhead"], rel=1e-12)
+    assert sweep["side_by_side_slowdown"] > 0.5 and sweep["bookkeeping_time"] > 0
+    without = sweep["serial_time"] / sweep["speedup_without_pool_overhead"]
+    assert sweep["parallel_time"] == pytest.approx(without + sweep["pool_overhead"], rel=1e-12)
     assert sweep["pool_overhead"] > 0.2 and sweep["speedup_without_pool_overhead"] > sweep["speedup"]
 
 
