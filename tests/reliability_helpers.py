@@ -60,8 +60,10 @@ def alive(pid: int) -> bool:
 
 
 def sweep_workers(parent: int) -> list[int]:
-    """The process ids of a sweep's pool workers: children of ``parent`` running multiprocessing's spawn_main."""
-    workers = []
+    """The process ids of a sweep's pool workers: the children of ``parent`` running multiprocessing's
+    spawn_main, or the children of its fork server (porefluid.studies.sweep.worker_context), itself a child of
+    ``parent`` running multiprocessing.forkserver (its forked workers have the same command line)."""
+    processes = {}
     for entry in Path("/proc").iterdir():
         if not entry.name.isdigit():
             continue
@@ -70,6 +72,9 @@ def sweep_workers(parent: int) -> list[int]:
             command = (entry / "cmdline").read_bytes()
         except OSError:
             continue
-        if int(fields[1]) == parent and b"spawn_main" in command and fields[0] not in ("Z", "X"):
-            workers.append(int(entry.name))
-    return sorted(workers)
+        if fields[0] not in ("Z", "X"):
+            processes[int(entry.name)] = (int(fields[1]), command)
+    servers = {pid for pid, (ppid, command) in processes.items()
+               if ppid == parent and b"multiprocessing.forkserver" in command}
+    return sorted(pid for pid, (ppid, command) in processes.items()
+                  if (ppid == parent and b"spawn_main" in command) or ppid in servers)

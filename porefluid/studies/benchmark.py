@@ -363,7 +363,8 @@ def sweep_speedup(scenario, n_scenes: int = SWEEP_SCENES, workers: int = 2) -> d
 
     Each copy has its own label, so the sweep runs every one (equal scenes would be run once); each
     pass writes into its own temporary folder, so neither reuses the other's results.  The parallel
-    pass pays the workers' start-up (a spawned interpreter each), as a user's sweep does.
+    pass pays the workers' start-up (the sweep's fork server importing porefluid, or a spawned interpreter
+    each: :func:`porefluid.studies.sweep.worker_context`), as a user's sweep does.
 
     The loss against ``workers`` x is split, from each scene's own wall time: how much longer the scenes
     take side by side than one at a time (``side_by_side_slowdown``: the cores share their caches and memory
@@ -393,7 +394,8 @@ def sweep_speedup(scenario, n_scenes: int = SWEEP_SCENES, workers: int = 2) -> d
         scene_times[count] = sum(o.wall_time for o in outcomes)
     # What a pass spends outside its scenes (spread evenly over the workers): the sweep's own bookkeeping
     # (its lock, the summary table, which reads every result back) in both, and in the parallel one also
-    # the pool's: the workers' start-up (a spawned interpreter importing porefluid) and shut-down.
+    # the pool's: the workers' start-up (a fork server or spawned interpreters importing porefluid) and
+    # shut-down.
     bookkeeping = times[1] - scene_times[1]
     pool = times[workers] - scene_times[workers] / workers - bookkeeping
     return {"n_scenes": n_scenes, "workers": workers, "serial_time": times[1], "parallel_time": times[workers],

@@ -85,8 +85,9 @@ _SLUG_LENGTH = 80
 MAX_SCENES = 10000
 #: The lock file of a sweep folder (:func:`sweep_lock`).
 LOCK_NAME = ".porefluid-sweep.lock"
-#: Seconds between two checks of a worker's watchdog that its parent is alive.
-PARENT_POLL_INTERVAL = 0.5
+#: Seconds between two checks of a worker's watchdog that its sweep is alive (a fork server's workers see a
+#: killed sweep as a zombie in 0.2 s; the kernel's signal waits for the server's shut-down, 1.3-1.4 s).
+PARENT_POLL_INTERVAL = 0.25
 #: prctl option that has the kernel signal a process when its parent dies (Linux, <sys/prctl.h>).
 _PR_SET_PDEATHSIG = 1
 
@@ -419,7 +420,7 @@ _progress_queue = None
 
 
 def _worker_init(event, parent_pid: int | None = None, log_level: int = logging.WARNING, started=None,
-                 progress_queue=None) -> None:
+                 progress_queue=None, from_fork_server: bool = False) -> None:
     """Pool initializer: the workers leave Ctrl-C to the parent, which sets ``event``, and die with it.
 
     ``started`` (a SimpleQueue: a put is in the pipe before the worker goes on, so it survives a
@@ -434,19 +435,23 @@ def _worker_init(event, parent_pid: int | None = None, log_level: int = logging.
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")  # as the command line's
     logging.getLogger("porefluid").setLevel(log_level)  # the parent's (porefluid --debug reaches the workers)
     if parent_pid is not None:
-        _die_with_parent(parent_pid)
+        _die_with_parent(parent_pid, from_fork_server)
 
 
-def _die_with_parent(parent_pid: int) -> None:
-    """Make this worker end when the process that started it ends (SIGKILL, crash, anything).
+def _die_with_parent(parent_pid: int, from_fork_server: bool = False) -> None:
+    """Make this worker end when the sweep that started it ends (SIGKILL, crash, anything).
 
     A worker outliving its sweep runs scenes nobody collects (issue 10: two
-    workers of 218 and 314 MB alive 42 s after the parent was killed).  On
-    Linux the kernel sends SIGKILL at the parent's death (prctl
-    PR_SET_PDEATHSIG; it fires when the parent *thread* that started the
-    worker ends: the pool is created and fed by the sweep's own thread, which
-    outlives it).  Everywhere, a daemon thread also polls ``os.getppid()``,
-    which changes when the parent dies and the worker is re-parented.
+    workers of 218 and 314 MB alive 42 s after the parent was killed).  The
+    process that forked the worker is the sweep (spawn) or the sweep's fork
+    server (:func:`worker_context`), which exits as soon as the sweep has gone
+    (its end of a pipe the sweep holds is closed).  On Linux the kernel sends
+    SIGKILL at that process's death (prctl PR_SET_PDEATHSIG; it fires when the
+    *thread* that forked the worker ends: the sweep's pool is created and fed
+    by the sweep's own thread, which outlives it, and the fork server has one
+    thread).  Everywhere, a daemon thread also polls ``os.getppid()``, which
+    changes when that process dies and the worker is re-parented, and whether
+    the sweep itself still exists.
     """
     if sys.platform.startswith("linux"):
         try:
@@ -454,16 +459,65 @@ def _die_with_parent(parent_pid: int) -> None:
             libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
         except (OSError, AttributeError) as exc:
             logging.getLogger(__name__).debug("prctl(PR_SET_PDEATHSIG) unavailable: %s", exc)
-    if os.getppid() != parent_pid:  # the parent died before prctl took effect
-        os._exit(1)
-    threading.Thread(target=_watch_parent, args=(parent_pid,), name="porefluid-parent-watchdog", daemon=True).start()
+    forker = os.getppid()
+    if (forker != parent_pid and not from_fork_server) or not _exists(parent_pid):
+        os._exit(1)  # re-parented already: the sweep (or its fork server) died before prctl took effect
+    threading.Thread(target=_watch_parent, args=(forker, parent_pid), name="porefluid-parent-watchdog",
+                     daemon=True).start()
 
 
-def _watch_parent(parent_pid: int) -> None:
+def _exists(pid: int) -> bool:
+    """Whether process ``pid`` still runs: neither gone nor a zombie (dead, its parent not told yet).
+
+    A killed sweep stays a zombie until its own parent (a shell, a test) reaps it, and its fork server
+    takes over a second to shut its interpreter down (measured 1.3-1.4 s) before the kernel's signal
+    reaches the workers: the zombie is what the watch sees first.
+    """
+    if sys.platform.startswith("linux"):
+        try:
+            with open(f"/proc/{pid}/stat", "rb") as handle:
+                return handle.read().rsplit(b")", 1)[1].split()[0] not in (b"Z", b"X")
+        except FileNotFoundError:
+            return False
+        except (OSError, IndexError):
+            pass  # /proc unreadable here: whether the number is taken, below
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True  # someone else's process under that number: not ours, but it exists
+    return True
+
+
+def _watch_parent(forker: int, parent_pid: int) -> None:
     while True:
         time.sleep(PARENT_POLL_INTERVAL)
-        if os.getppid() != parent_pid:
+        if os.getppid() != forker or not _exists(parent_pid):
             os._exit(1)  # no cleanup to do: an unfinished result is only a temporary file
+
+
+def worker_context():
+    """The multiprocessing context of the sweep's pools: a fork server on Linux, spawn elsewhere.
+
+    A spawned worker is a new interpreter that imports porefluid, FiPy and
+    SciPy itself: two of them side by side took 1.0-1.2 s until both could run
+    a scene, and 0.13 s to shut down, where a sweep of four D/96 scenes runs
+    12 s on two workers.  The fork server is one such interpreter, started
+    once per sweep process with this module imported (its preload), which then
+    forks each worker: 0.67 s until both run, no shut-down of their own (a
+    scratch timing of the two pools, 2026-12-23).  The server holds no scene
+    state, no open file and no BLAS work, so a fork of it is as clean as a
+    spawned worker.  Elsewhere (macOS, where a fork of a process that has
+    loaded system frameworks is not safe, and Windows, which cannot fork) the
+    workers are spawned.
+    """
+    if sys.platform.startswith("linux") and "forkserver" in multiprocessing.get_all_start_methods():
+        context = multiprocessing.get_context("forkserver")
+        # (ignored once the server runs: it is one per process, and has imported this module already)
+        context.set_forkserver_preload([__name__, "porefluid.results.files"])
+        return context
+    return multiprocessing.get_context("spawn")
 
 
 def _cancelled() -> bool:
@@ -724,8 +778,9 @@ def _run_in_pool(pending: Sequence[SweepScene], workers: int, record, progress=N
     it is shut down: the workers' parent-death signal (:func:`_die_with_parent`)
     fires when the thread that started them ends, so it must outlive them.
     """
-    # spawn: each worker imports porefluid afresh (no forked BLAS or FiPy state).
-    context = multiprocessing.get_context("spawn")
+    # A fork server that imported porefluid once, or spawn: never a fork of the sweep itself (its threads,
+    # BLAS pool and open files).
+    context = worker_context()
     event = context.Event()
     started_queue = context.SimpleQueue()
     # The workers' progress comes back through a queue that the wait loop drains.
@@ -733,7 +788,7 @@ def _run_in_pool(pending: Sequence[SweepScene], workers: int, record, progress=N
     by_name = {scene.name: scene for scene in pending}
     executor = ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=_worker_init,
                                    initargs=(event, os.getpid(), logging.getLogger("porefluid").getEffectiveLevel(),
-                                             started_queue, progress_queue))
+                                             started_queue, progress_queue, context.get_start_method() == "forkserver"))
     futures = {}
     recorded = set()
     broken: list[SweepScene] = []

@@ -21,7 +21,8 @@ from porefluid.cli import main
 from porefluid.results.files import is_complete_result
 from porefluid.studies.sweep import SweepLockedError, load_sweep, run_sweep, scene_table, sweep_lock
 from tests.paths import ROOT
-from tests.reliability_helpers import DENSE, alive, assert_one_line_error, cpu_seconds, sweep_workers
+from tests.reliability_helpers import (DENSE, alive, assert_one_line_error, cpu_seconds, process_state,
+                                      sweep_workers)
 
 QUICK = {"impactor.motion": "constant_speed", "numerics.cell_size": 0.0021, "domain.radius": 0.03,
          "domain.depth": 0.03, "output.end_time": 1.0e-3, "output.snapshots": 2, "output.probes": []}
@@ -127,6 +128,26 @@ def test_two_real_sweeps_into_one_folder_run_each_scene_once(tmp_path):
 
 
 # --------------------------------------------------------------------------- workers die with the sweep
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="the fork server and /proc are Linux's here")
+def test_the_workers_come_from_a_fork_server_and_see_a_dead_sweep_as_dead():
+    from porefluid.studies import sweep as sweep_module
+
+    assert sweep_module.worker_context().get_start_method() == "forkserver"
+    assert sweep_module._exists(os.getpid())
+    child = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(30)"])
+    try:
+        assert sweep_module._exists(child.pid)
+        child.kill()
+        # Killed and not reaped: a zombie, which still owns its number (os.kill(pid, 0) succeeds on it), as a
+        # killed sweep does until its shell reaps it; its workers must not wait for that.
+        wait_for(lambda: process_state(child.pid) == "Z", 10, "the child to be a zombie")
+        assert not sweep_module._exists(child.pid)
+    finally:
+        child.kill()
+        child.wait()
+    assert not sweep_module._exists(child.pid)
+
+
 @pytest.mark.slow
 def test_killing_the_sweep_kills_its_workers(tmp_path):
     path = sweep_file(tmp_path, [1.0, 2.0], seconds_per_scene=20.0)
@@ -151,7 +172,8 @@ def test_a_worker_that_dies_loses_no_scene_and_a_second_death_fails_only_its_sce
     killed: list[int] = []
 
     def inside_scenes(count: int, exclude: set[int]) -> list[int]:
-        # A worker spends about 1 s of CPU on its imports; past 1.8 s it is inside a scene.
+        # A spawned worker spends about 1 s of CPU on its imports, a fork server's none; past 1.8 s it is
+        # inside a scene either way.
         pids = [p for p in sweep_workers(os.getpid()) if p not in exclude]
         return pids if len(pids) >= count and all(cpu_seconds(p) > 1.8 for p in pids) else []
 
