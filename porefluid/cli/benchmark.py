@@ -165,7 +165,7 @@ def _suite(args) -> int:
               f"(load average {sweep['load_average']:.2f} at the end)")
         print(f"  of which: the scenes took {sweep['side_by_side_slowdown']:.2f}x as long side by side as one at "
               f"a time; the sweep's bookkeeping (lock, summary) {sweep['bookkeeping_time']:.1f} s a pass; the "
-              f"pool's start-up and shut-down (porefluid imported where the workers start) "
+              f"pool's own time (the workers' start-up and shut-down, their uneven shares) "
               f"{sweep['pool_overhead']:.1f} s, without which -j {sweep['workers']} would be "
               f"{sweep['speedup_without_pool_overhead']:.2f}x")
     return 0

@@ -370,7 +370,8 @@ def sweep_speedup(scenario, n_scenes: int = SWEEP_SCENES, workers: int = 2) -> d
     take side by side than one at a time (``side_by_side_slowdown``: the cores share their caches and memory
     bus); the sweep's bookkeeping, which neither pass spreads (``bookkeeping_time``: the serial pass less its
     scenes); and the pool's own time (``pool_overhead``: what the parallel pass spends beyond its scenes
-    spread evenly over the workers and that bookkeeping), without which the speed-up would be
+    spread evenly over the workers and that bookkeeping: the workers' start-up and shut-down, and their
+    uneven shares, the last scene's worker finishing after the other), without which the speed-up would be
     ``speedup_without_pool_overhead``.
     """
     import dataclasses
@@ -394,8 +395,8 @@ def sweep_speedup(scenario, n_scenes: int = SWEEP_SCENES, workers: int = 2) -> d
         scene_times[count] = sum(o.wall_time for o in outcomes)
     # What a pass spends outside its scenes (spread evenly over the workers): the sweep's own bookkeeping
     # (its lock, the summary table, which reads every result back) in both, and in the parallel one also
-    # the pool's: the workers' start-up (a fork server or spawned interpreters importing porefluid) and
-    # shut-down.
+    # the pool's: the workers' start-up (a fork server or spawned interpreters importing porefluid), their
+    # shut-down, and the time one worker waits for the other at the end.
     bookkeeping = times[1] - scene_times[1]
     pool = times[workers] - scene_times[workers] / workers - bookkeeping
     return {"n_scenes": n_scenes, "workers": workers, "serial_time": times[1], "parallel_time": times[workers],

@@ -104,8 +104,8 @@ def test_without_a_scenario_the_set_is_printed_side_by_side(monkeypatch, capsys)
     assert ("sweep of 4 equal dense_water scenes at D/96: 30.0 s on 1 worker, 16.0 s on 2: -j 2 is 1.88x -j 1"
             in printed)
     assert ("of which: the scenes took 1.04x as long side by side as one at a time; the sweep's bookkeeping "
-            "(lock, summary) 0.5 s a pass; the pool's start-up and shut-down (porefluid imported where the "
-            "workers start) 0.9 s, without which -j 2 would be 1.99x" in printed)
+            "(lock, summary) 0.5 s a pass; the pool's own time (the workers' start-up and shut-down, their uneven "
+            "shares) 0.9 s, without which -j 2 would be 1.99x" in printed)
     for words in ("dense_water, default model", "loose_water (sinks)", "dense_water, paper preset", "6.12",
                   "1729 steps deeper than D/2 (to 1.67 D), each 0.44 x a step above D/2",
                   "cached factors at most 70.0 MiB (qdldl, numerics.linear_solver)", "cells^0.49", "cells^1.25",
