@@ -128,6 +128,15 @@ def test_two_real_sweeps_into_one_folder_run_each_scene_once(tmp_path):
 
 
 # --------------------------------------------------------------------------- workers die with the sweep
+def test_the_workers_are_spawned_where_a_fork_is_not_safe(monkeypatch):
+    """macOS (a fork of a process with system frameworks loaded) and Windows (no fork): spawned interpreters."""
+    from porefluid.studies import sweep as sweep_module
+
+    for platform in ("darwin", "win32"):
+        monkeypatch.setattr(sweep_module.sys, "platform", platform)
+        assert sweep_module.worker_context().get_start_method() == "spawn"
+
+
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="the fork server and /proc are Linux's here")
 def test_the_workers_come_from_a_fork_server_and_see_a_dead_sweep_as_dead():
     from porefluid.studies import sweep as sweep_module
