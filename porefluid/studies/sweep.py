@@ -85,8 +85,8 @@ _SLUG_LENGTH = 80
 MAX_SCENES = 10000
 #: The lock file of a sweep folder (:func:`sweep_lock`).
 LOCK_NAME = ".porefluid-sweep.lock"
-#: Seconds between two checks of a worker's watchdog that its sweep is alive (a fork server's workers see a
-#: killed sweep as a zombie in 0.2 s; the kernel's signal waits for the server's shut-down, 1.3-1.4 s).
+#: Seconds between two checks of a worker's watchdog that its sweep is alive (a fork server's workers are
+#: ended by it: the kernel's signal waits for the server's own shut-down, :func:`_exists`).
 PARENT_POLL_INTERVAL = 0.25
 #: prctl option that has the kernel signal a process when its parent dies (Linux, <sys/prctl.h>).
 _PR_SET_PDEATHSIG = 1
@@ -469,9 +469,10 @@ def _die_with_parent(parent_pid: int, from_fork_server: bool = False) -> None:
 def _exists(pid: int) -> bool:
     """Whether process ``pid`` still runs: neither gone nor a zombie (dead, its parent not told yet).
 
-    A killed sweep stays a zombie until its own parent (a shell, a test) reaps it, and its fork server
-    takes over a second to shut its interpreter down (measured 1.3-1.4 s) before the kernel's signal
-    reaches the workers: the zombie is what the watch sees first.
+    A killed sweep stays a zombie until its own parent (a shell, a test) reaps it, and ``os.kill(pid, 0)``
+    succeeds on a zombie.  Its fork server's workers need this: without it they outlived a SIGKILLed sweep
+    by 1.3 s, until the server had shut its interpreter down and the kernel's signal reached them; with it,
+    by 0.17 s (one scratch timing each, 2026-12-23).
     """
     if sys.platform.startswith("linux"):
         try:
