@@ -25,8 +25,9 @@ measures
 
 :func:`measure_suite` runs issue 9's set side by side: ``dense_water`` with
 the default model, a scene that sinks (``loose_water``, shortened), the paper
-preset, and the growth of the time per step with the number of cells; FiPy beside the default model and
-beside the paper preset (the scene issue 9 was written on);
+preset, the paper preset's saturated contact (issue 9's other deep scene), and the growth of the time per
+step with the number of cells; FiPy beside the default model and beside the paper preset (the scene issue 9
+was written on);
 :func:`sweep_speedup` the wall time of a sweep of equal scenes on 1 worker and on 2;
 :func:`whole_run_time` the wall time of ``porefluid run`` as a user types it.
 
@@ -294,11 +295,17 @@ def _fipy_step_time(problem, scene, rhs, max_time_step: float, fipy_steps: int) 
 #: the whole set runs in about a minute.
 #: FiPy runs beside the default model and beside the paper preset: the scene issue 9 was written on (its
 #: 12 544 cells, 639 steps and 14 factorisations), so its "30x ahead of FiPy" reads on that row too.
+#: The last row is issue 9's other deep scene, as it names it: the paper preset on a loose bed at 10 m/s to
+#: 20 ms, whose contact disc saturates at a = D/2 (its solves cost 13 times the dense case's when the issue
+#: was written); about 3 s.
 SUITE = (
     ("dense_water, default model", "dense_water.toml", [], True),
     ("loose_water 0.1 s at D/32 (sinks)", "loose_water.toml",
      ["numerics.cell_size=0.0007875", "output.end_time=0.1"], False),
     ("dense_water, paper preset", "dense_water.toml", ['model.preset="paper"'], True),
+    ("paper preset, saturated contact", "dense_water.toml",
+     ['model.preset="paper"', "grains.packing_fraction=0.485", "impactor.speed=10", "output.end_time=0.02"],
+     False),
 )
 #: Cells per diameter of the growth fit (the default D/96 is the suite's first row).
 GROWTH_CELLS = (24, 48, 96)

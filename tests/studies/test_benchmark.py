@@ -152,3 +152,12 @@ def test_py_pde_is_reported_missing_when_it_does_not_import(monkeypatch):
 def test_the_single_scene_benchmark_carries_the_py_pde_entry(measured):
     _, m = measured
     assert "available" in m["py_pde"]
+
+
+def test_the_suite_holds_issue_9s_scenes_as_it_names_them():
+    """Each row loads; the saturated contact is the issue's own command (paper preset, loose bed, 10 m/s, 20 ms)."""
+    scenes = {label: load_scenario(SCENARIOS / name, sets) for label, name, sets, _ in benchmark.SUITE}
+    saturated = scenes["paper preset, saturated contact"]
+    assert saturated.model.preset == "paper" and saturated.grains.packing_fraction == 0.485
+    assert saturated.impactor.speed == 10.0 and saturated.output.end_time == 0.02
+    assert scenes["dense_water, default model"].model.preset == "default"
