@@ -11,7 +11,8 @@ def add_command(subparsers, name: str) -> None:
     p = subparsers.add_parser(name, help="time per step against the floor: one triangular solve of the same grid",
                               description="Without a scenario: issue 9's set side by side (dense_water with the "
                                           "default model, a sinking loose bed, the paper preset, its saturated "
-                                          "contact, the growth with the cells). With one: that scene's report, with FiPy's eq.solve.")
+                                          "contact, the growth with the cells). With one: that scene's report, "
+                                          "with FiPy's eq.solve.")
     p.add_argument("scenario", nargs="?", default=None,
                    help="one scenario file (default: the set, from --scenarios)")
     p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE")
