@@ -509,9 +509,13 @@ def worker_context():
     forks each worker: 0.67 s until both run, no shut-down of their own (a
     scratch timing of the two pools, 2026-12-23).  The server holds no scene
     state, no open file and no BLAS work, so a fork of it is as clean as a
-    spawned worker.  Elsewhere (macOS, where a fork of a process that has
-    loaded system frameworks is not safe, and Windows, which cannot fork) the
-    workers are spawned.
+    spawned worker.  Two things differ: the server lives as long as the
+    process that started it (an interpreter with porefluid imported, 91 MiB
+    resident), and the workers have the environment and ``sys.path`` that
+    process had when its first pool started (porefluid's own settings reach
+    them through the pool's initializer, not the environment).  Elsewhere
+    (macOS, where a fork of a process that has loaded system frameworks is
+    not safe, and Windows, which cannot fork) the workers are spawned.
     """
     if sys.platform.startswith("linux") and "forkserver" in multiprocessing.get_all_start_methods():
         context = multiprocessing.get_context("forkserver")
