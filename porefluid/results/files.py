@@ -77,6 +77,7 @@ import logging
 import os
 import re
 import stat
+import sys
 import tempfile
 import time
 import uuid
@@ -235,9 +236,25 @@ def _sync(path) -> None:
         os.close(handle)
 
 
-def _process_alive(pid: int) -> bool:
+def process_alive(pid: int) -> bool:
+    """Whether process ``pid`` still runs: neither gone nor a zombie (dead, its parent not told yet).
+
+    A killed process stays a zombie until its parent (a shell, a test) reaps it, and ``os.kill(pid, 0)``
+    succeeds on a zombie: on Linux its state in /proc says.  A sweep's fork-server workers need this
+    (:func:`porefluid.studies.sweep._die_with_parent`): without it they outlived a SIGKILLed sweep by 1.3 s,
+    until the server had shut its interpreter down and the kernel's signal reached them; with it, by 0.17 s
+    (one scratch timing each, 2026-12-23).  A dead writer's temporary file is stale as soon as it is a zombie.
+    """
     if pid == os.getpid():
         return True
+    if sys.platform.startswith("linux"):
+        try:
+            with open(f"/proc/{pid}/stat", "rb") as handle:
+                return handle.read().rsplit(b")", 1)[1].split()[0] not in (b"Z", b"X")
+        except FileNotFoundError:
+            return False
+        except (OSError, IndexError):
+            pass  # /proc unreadable here: whether the number is taken, below
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
@@ -271,7 +288,7 @@ def remove_stale_partials(folder: str | Path) -> list[Path]:
         match = _PARTIAL_PATTERN.search(name)
         try:
             if match:
-                if _process_alive(int(match.group("pid"))):
+                if process_alive(int(match.group("pid"))):
                     continue
             elif now - entry.lstat().st_mtime < LEGACY_PARTIAL_AGE:
                 continue

@@ -86,7 +86,8 @@ MAX_SCENES = 10000
 #: The lock file of a sweep folder (:func:`sweep_lock`).
 LOCK_NAME = ".porefluid-sweep.lock"
 #: Seconds between two checks of a worker's watchdog that its sweep is alive (a fork server's workers are
-#: ended by it: the kernel's signal waits for the server's own shut-down, :func:`_exists`).
+#: ended by it: the kernel's signal waits for the server's own shut-down,
+#: :func:`porefluid.results.files.process_alive`).
 PARENT_POLL_INTERVAL = 0.25
 #: prctl option that has the kernel signal a process when its parent dies (Linux, <sys/prctl.h>).
 _PR_SET_PDEATHSIG = 1
@@ -459,42 +460,21 @@ def _die_with_parent(parent_pid: int, from_fork_server: bool = False) -> None:
             libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
         except (OSError, AttributeError) as exc:
             logging.getLogger(__name__).debug("prctl(PR_SET_PDEATHSIG) unavailable: %s", exc)
+    from ..results.files import process_alive
+
     forker = os.getppid()
-    if (forker != parent_pid and not from_fork_server) or not _exists(parent_pid):
+    if (forker != parent_pid and not from_fork_server) or not process_alive(parent_pid):
         os._exit(1)  # re-parented already: the sweep (or its fork server) died before prctl took effect
     threading.Thread(target=_watch_parent, args=(forker, parent_pid), name="porefluid-parent-watchdog",
                      daemon=True).start()
 
 
-def _exists(pid: int) -> bool:
-    """Whether process ``pid`` still runs: neither gone nor a zombie (dead, its parent not told yet).
-
-    A killed sweep stays a zombie until its own parent (a shell, a test) reaps it, and ``os.kill(pid, 0)``
-    succeeds on a zombie.  Its fork server's workers need this: without it they outlived a SIGKILLed sweep
-    by 1.3 s, until the server had shut its interpreter down and the kernel's signal reached them; with it,
-    by 0.17 s (one scratch timing each, 2026-12-23).
-    """
-    if sys.platform.startswith("linux"):
-        try:
-            with open(f"/proc/{pid}/stat", "rb") as handle:
-                return handle.read().rsplit(b")", 1)[1].split()[0] not in (b"Z", b"X")
-        except FileNotFoundError:
-            return False
-        except (OSError, IndexError):
-            pass  # /proc unreadable here: whether the number is taken, below
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True  # someone else's process under that number: not ours, but it exists
-    return True
-
-
 def _watch_parent(forker: int, parent_pid: int) -> None:
+    from ..results.files import process_alive
+
     while True:
         time.sleep(PARENT_POLL_INTERVAL)
-        if os.getppid() != forker or not _exists(parent_pid):
+        if os.getppid() != forker or not process_alive(parent_pid):
             os._exit(1)  # no cleanup to do: an unfinished result is only a temporary file
 
 

@@ -13,6 +13,7 @@ import subprocess
 import sys
 import threading
 import time
+import types
 from pathlib import Path
 
 import pytest
@@ -133,28 +134,30 @@ def test_the_workers_are_spawned_where_a_fork_is_not_safe(monkeypatch):
     from porefluid.studies import sweep as sweep_module
 
     for platform in ("darwin", "win32"):
-        monkeypatch.setattr(sweep_module.sys, "platform", platform)
+        # (the module's own view of sys, not the interpreter's sys.platform, which everything else reads)
+        monkeypatch.setattr(sweep_module, "sys", types.SimpleNamespace(platform=platform))
         assert sweep_module.worker_context().get_start_method() == "spawn"
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="the fork server and /proc are Linux's here")
 def test_the_workers_come_from_a_fork_server_and_see_a_dead_sweep_as_dead():
+    from porefluid.results.files import process_alive
     from porefluid.studies import sweep as sweep_module
 
     assert sweep_module.worker_context().get_start_method() == "forkserver"
-    assert sweep_module._exists(os.getpid())
+    assert process_alive(os.getpid())
     child = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(30)"])
     try:
-        assert sweep_module._exists(child.pid)
+        assert process_alive(child.pid)
         child.kill()
         # Killed and not reaped: a zombie, which still owns its number (os.kill(pid, 0) succeeds on it), as a
         # killed sweep does until its shell reaps it; its workers must not wait for that.
         wait_for(lambda: process_state(child.pid) == "Z", 10, "the child to be a zombie")
-        assert not sweep_module._exists(child.pid)
+        assert not process_alive(child.pid)
     finally:
         child.kill()
         child.wait()
-    assert not sweep_module._exists(child.pid)
+    assert not process_alive(child.pid)
 
 
 @pytest.mark.slow
