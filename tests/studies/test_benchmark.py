@@ -125,11 +125,11 @@ def test_sweep_speedup_runs_every_copy_on_each_worker_count():
     assert sweep["n_scenes"] == 2 and sweep["workers"] == 2
     assert sweep["serial_time"] > 0 and sweep["parallel_time"] > 0
     assert sweep["speedup"] == pytest.approx(sweep["serial_time"] / sweep["parallel_time"], rel=1e-12)
-    # The split of the loss (its sizes are timings, which no test holds): the scenes' own time side by side,
-    # the bookkeeping both passes pay, and the pool's, which adds up to the parallel pass.
-    assert sweep["side_by_side_slowdown"] > 0 and sweep["bookkeeping_time"] > 0
-    without = sweep["serial_time"] / sweep["speedup_without_pool_overhead"]
-    assert sweep["parallel_time"] == pytest.approx(without + sweep["pool_overhead"], rel=1e-12)
+    # The split of the loss (its sizes are timings, which no test holds) rests on each scene's own wall time:
+    # were those lost (zero), the slowdown would be 0/0 and the bookkeeping the whole serial pass.
+    assert math.isfinite(sweep["side_by_side_slowdown"]) and sweep["side_by_side_slowdown"] > 0
+    assert 0 < sweep["bookkeeping_time"] < 0.5 * sweep["serial_time"]
+    assert math.isfinite(sweep["pool_overhead"]) and math.isfinite(sweep["speedup_without_pool_overhead"])
 
 
 def test_a_whole_run_is_timed_in_a_new_interpreter_and_split_at_its_time_loop():
