@@ -29,6 +29,11 @@ def contact_function(relative_penetration):
 
     Works on scalars and arrays; negative x (no contact yet) gives 0.
     """
+    if isinstance(relative_penetration, (float, int)):
+        # (the step asks for one value at a time, a few times a step: the same arithmetic without numpy's
+        # array round trip, 1 us instead of 20)
+        x = max(float(relative_penetration), 0.0)
+        return math.sqrt(max(x - x * x, 0.0)) if x < 0.5 else 0.5
     x = np.clip(np.asarray(relative_penetration, dtype=float), 0.0, None)
     value = np.where(x < 0.5, np.sqrt(np.clip(x - x * x, 0.0, None)), 0.5)
     return value if value.ndim else float(value)
@@ -36,6 +41,8 @@ def contact_function(relative_penetration):
 
 def contact_radius(penetration, diameter):
     """Contact radius a = D f(delta / D) of a sphere of diameter D (m)."""
+    if isinstance(penetration, (float, int)):
+        return diameter * contact_function(float(penetration) / diameter)
     return diameter * contact_function(np.asarray(penetration) / diameter)
 
 

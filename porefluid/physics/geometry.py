@@ -35,13 +35,15 @@ def ball_volume_fractions(r_faces, z_faces, centre_z: float, radius: float, belo
     Returns an (n_z, n_r) array.
     """
     r0, r1 = np.asarray(r_faces[:-1])[None, :], np.asarray(r_faces[1:])[None, :]
-    z0, z1 = np.asarray(z_faces[:-1])[:, None], np.asarray(z_faces[1:])[:, None]
+    faces = np.asarray(z_faces)[:, None]
     if below is not None:
-        z1 = np.minimum(z1, below)
-        z0 = np.minimum(z0, z1)
+        # Only the part under z = below: each face clipped there (a cell wholly above it covers nothing).
+        faces = np.minimum(faces, below)
     low, high = r0 * r0, r1 * r1
-    R2 = radius * radius
-    covered = _covered_integral(z1 - centre_z, R2, low, high) - _covered_integral(z0 - centre_z, R2, low, high)
+    # G once at every face and differenced: a cell's top face is the next one's bottom, and the integral at
+    # each face is the same number either way (half the work of evaluating it at both faces of every cell).
+    integral = _covered_integral(faces - centre_z, radius * radius, low, high)
+    covered = integral[1:] - integral[:-1]
     full = (high - low) * (np.asarray(z_faces[1:]) - np.asarray(z_faces[:-1]))[:, None]
     return np.minimum(np.maximum(covered / full, 0.0), 1.0)
 
