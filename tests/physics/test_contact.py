@@ -26,6 +26,15 @@ def test_contact_function_branches():
     np.testing.assert_allclose(contact_radius(1e-4, 0.0252) ** 2, 0.0252 * 1e-4 - 1e-8, rtol=1e-12)
 
 
+def test_one_penetration_and_an_array_of_them_give_the_same_bits():
+    """The scalar path (the step's) and the array path (the reports') are the same arithmetic."""
+    x = np.concatenate([np.linspace(-0.2, 1.2, 2001), [0.5, 0.5 - 1e-16, 1e-300]])
+    assert np.array_equal(contact_function(x), [contact_function(float(v)) for v in x])
+    assert all(isinstance(contact_function(v), float) for v in (0.1, np.float64(0.1), 2))
+    penetration = x * 0.0252
+    assert np.array_equal(contact_radius(penetration, 0.0252), [contact_radius(float(d), 0.0252) for d in penetration])
+
+
 def test_bearing_capacity_factor_is_prandtl_nq():
     # The Prandtl-Reissner factor N_q = tan^2(45 + b/2) exp(pi tan b): 1 at b = 0, 10.66 at 25 degrees
     # (the soil-mechanics tables' N_q(25) = 10.66).
