@@ -959,8 +959,8 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
         iterations += pass_iterations
         pen = (pen_old + dt * u) / c1
         pressure = sum(w * f for w, f in zip(ops.weights(pen), fields))
-        if not pinning:
-            break
+        if not pinning or (pinned is None and not np.any(pressure < lowest)):
+            break  # (no cell held, and none below the bound: none can join, the step's set is settled)
         bed = state["bed"]
         # A cell within the iteration's tolerance of the bound is degenerate (held or free, the fields differ
         # by that tolerance): it keeps its state, or the set cycles (a gas pushed into vacuum at constant
