@@ -34,7 +34,7 @@ import logging
 import numpy as np
 
 from ..physics.contact import submerged_volume
-from ..physics.dilatancy import equilibrium_packing, equilibrium_packing_slope, grain_stress, sphere_bearing_stress
+from ..physics.dilatancy import equilibrium_packing_and_slope, grain_stress, sphere_bearing_stress
 from .problem import DiscreteProblem, Geometry
 
 logger = logging.getLogger(__name__)
@@ -238,7 +238,7 @@ class Source:
         if self.closure:
             stress, stress_slope = grain_stress(self.problem.geostatic_stress[idx] + self.sphere_load - pressure_active,
                                                 self.collisional_stress)
-            phi_eq = equilibrium_packing(self.phi_c, self.viscosity, self.shear_rate, stress)
+            phi_eq, phi_eq_slope = equilibrium_packing_and_slope(self.phi_c, self.viscosity, self.shear_rate, stress)
         else:
             phi_eq = self.phi_c
         x = self._guess
@@ -257,13 +257,15 @@ class Source:
         # The source is exactly the discrete rate of ln(phi), so that without
         # drainage chi (1 - phi0) P = ln(phi / phi0) holds to round-off (the gas-state law).
         rate = (c1 * x - remainder) / dt
-        d_rate_d_shear = -c1 * alpha * (phi - phi_eq) / (c1 + k * phi)
+        denominator = c1 + k * phi
+        d_rate_d_shear = -c1 * alpha * (phi - phi_eq) / denominator
         by_speed = d_rate_d_shear * self.shear_rate / self.speed if self.speed else 0.0 * rate
-        stiffness = np.zeros_like(rate)
         if self.closure:
-            slope = equilibrium_packing_slope(self.phi_c, self.viscosity, self.shear_rate, stress) * stress_slope
+            slope = phi_eq_slope * stress_slope
             # -d rate/dP = c1 alpha gammadot (d phi_eq / d sigma') / (c1 + k phi) >= 0.
-            stiffness = c1 * alpha * self.shear_rate * slope / (c1 + k * phi)
+            stiffness = c1 * alpha * self.shear_rate * slope / denominator
+        else:
+            stiffness = np.zeros_like(rate)
         return rate, stiffness, by_speed, x
 
     def scatter(self, values, bed_volume: np.ndarray | None = None) -> np.ndarray:

@@ -3,7 +3,13 @@
 import numpy as np
 import pytest
 
-from porefluid.physics.dilatancy import equilibrium_packing, equilibrium_packing_slope, grain_stress, sphere_bearing_stress
+from porefluid.physics.dilatancy import (
+    equilibrium_packing,
+    equilibrium_packing_and_slope,
+    equilibrium_packing_slope,
+    grain_stress,
+    sphere_bearing_stress,
+)
 
 PHI_C = 0.585
 
@@ -49,3 +55,12 @@ def test_sphere_bearing_stress_is_the_immersed_weight_on_the_contact_area():
     assert sphere_bearing_stress(immersed, diameter / 2) == pytest.approx(247.1, rel=1e-3)
     assert sphere_bearing_stress(immersed, 0.0) == 0.0           # before contact
     assert sphere_bearing_stress(-immersed, diameter / 2) == 0.0  # lighter than the fluid: no load
+
+
+def test_the_packing_and_its_slope_together_are_the_two_apart_bit_for_bit():
+    """The closure takes both from one square root; they must be the two functions' own numbers."""
+    rng = np.random.default_rng(3)
+    shear_rate, stress = 10 ** rng.uniform(-2, 4, 500), 10 ** rng.uniform(-3, 5, 500)
+    together = equilibrium_packing_and_slope(PHI_C, 1e-3, shear_rate, stress)
+    assert np.array_equal(together[0], equilibrium_packing(PHI_C, 1e-3, shear_rate, stress))
+    assert np.array_equal(together[1], equilibrium_packing_slope(PHI_C, 1e-3, shear_rate, stress))
