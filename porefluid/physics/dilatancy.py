@@ -62,19 +62,12 @@ def grain_stress(effective_stress, collisional_stress):
 
 def equilibrium_packing(critical_packing_fraction: float, viscosity: float, shear_rate, stress):
     """phi_eq = phi_c / (1 + sqrt(eta gammadot / p_g)) for a grain stress p_g > 0 (Pa)."""
-    return critical_packing_fraction / (1.0 + np.sqrt(viscosity * shear_rate / stress))
+    return equilibrium_packing_and_slope(critical_packing_fraction, viscosity, shear_rate, stress)[0]
 
 
 def equilibrium_packing_and_slope(critical_packing_fraction: float, viscosity: float, shear_rate, stress):
-    """(phi_eq, d phi_eq / d p_g): :func:`equilibrium_packing` and :func:`equilibrium_packing_slope` from one root
-    (the same numbers, bit for bit, for one square root less)."""
+    """(phi_eq, d phi_eq / d p_g in 1/Pa, >= 0), from one square root (the closure needs both at every state)."""
     root = np.sqrt(viscosity * shear_rate / stress)
     one_plus_root = 1.0 + root
     return (critical_packing_fraction / one_plus_root,
             critical_packing_fraction * 0.5 * root / (stress * one_plus_root ** 2))
-
-
-def equilibrium_packing_slope(critical_packing_fraction: float, viscosity: float, shear_rate, stress):
-    """d phi_eq / d p_g, 1/Pa (>= 0)."""
-    root = np.sqrt(viscosity * shear_rate / stress)
-    return critical_packing_fraction * 0.5 * root / (stress * (1.0 + root) ** 2)

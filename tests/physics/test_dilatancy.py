@@ -6,7 +6,6 @@ import pytest
 from porefluid.physics.dilatancy import (
     equilibrium_packing,
     equilibrium_packing_and_slope,
-    equilibrium_packing_slope,
     grain_stress,
     sphere_bearing_stress,
 )
@@ -27,7 +26,8 @@ def test_equilibrium_slope_is_the_derivative():
     viscosity, shear_rate, stress, h = 1e-3, 300.0, 50.0, 1e-4
     numeric = (equilibrium_packing(PHI_C, viscosity, shear_rate, stress + h)
                - equilibrium_packing(PHI_C, viscosity, shear_rate, stress - h)) / (2 * h)
-    np.testing.assert_allclose(equilibrium_packing_slope(PHI_C, viscosity, shear_rate, stress), numeric, rtol=1e-7)
+    np.testing.assert_allclose(equilibrium_packing_and_slope(PHI_C, viscosity, shear_rate, stress)[1], numeric,
+                               rtol=1e-7)
 
 
 @pytest.mark.parametrize("effective", [-50.0, -1.0, 0.0, 0.3, 2.0, 40.0])
@@ -56,11 +56,3 @@ def test_sphere_bearing_stress_is_the_immersed_weight_on_the_contact_area():
     assert sphere_bearing_stress(immersed, 0.0) == 0.0           # before contact
     assert sphere_bearing_stress(-immersed, diameter / 2) == 0.0  # lighter than the fluid: no load
 
-
-def test_the_packing_and_its_slope_together_are_the_two_apart_bit_for_bit():
-    """The closure takes both from one square root; they must be the two functions' own numbers."""
-    rng = np.random.default_rng(3)
-    shear_rate, stress = 10 ** rng.uniform(-2, 4, 500), 10 ** rng.uniform(-3, 5, 500)
-    together = equilibrium_packing_and_slope(PHI_C, 1e-3, shear_rate, stress)
-    assert np.array_equal(together[0], equilibrium_packing(PHI_C, 1e-3, shear_rate, stress))
-    assert np.array_equal(together[1], equilibrium_packing_slope(PHI_C, 1e-3, shear_rate, stress))
