@@ -29,7 +29,7 @@ def add_command(subparsers, name: str) -> None:
 
 
 def _cmd_compare(args) -> int:
-    from ..results.files import is_complete_result, read_result, verify_result
+    from ..results.files import read_complete_result, read_result, verify_result
     from ..studies.sweep import Sweep, is_sweep_file, load_sweep, sweep_of_scenarios
 
     kinds = []
@@ -79,8 +79,9 @@ def _cmd_compare(args) -> int:
         if kind == "result":
             results.append(read_result(path))
         for scene in group:
-            if scene.name not in failed and is_complete_result(scene.result_path):
-                results.append(read_result(scene.result_path))
+            stored = read_complete_result(scene.result_path) if scene.name not in failed else None
+            if stored is not None:
+                results.append(stored)
     if not results:
         raise UsageError("no scene produced a result; nothing to compare")
     rows = comparison_rows(results)

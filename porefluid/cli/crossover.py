@@ -28,7 +28,7 @@ def add_command(subparsers, name: str) -> None:
 
 
 def _cmd_crossover(args) -> int:
-    from ..results.files import is_complete_result, read_result
+    from ..results.files import read_complete_result
     from ..studies.sweep import load_sweep
 
     if not Path(args.sweep).is_file():
@@ -39,7 +39,7 @@ def _cmd_crossover(args) -> int:
         print("  note: some scenes have coupled motion; the impact then changes with C", flush=True)
     outcomes = run_and_report(sweep, args.jobs, args.force, wait=args.wait, quiet=args.quiet,
                               executor=executor_of(args))
-    results = [read_result(s.result_path) for s in sweep.scenes if is_complete_result(s.result_path)]
+    results = [r for r in (read_complete_result(s.result_path) for s in sweep.scenes) if r is not None]
     try:
         analysis = analyse_crossover(crossover_points(results))
     except ValueError as exc:

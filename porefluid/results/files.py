@@ -948,6 +948,15 @@ def read_result(path: str | Path, strict: bool = False) -> StoredResult:
     return StoredResult(path=path, attributes=attributes, datasets=datasets)
 
 
+def read_complete_result(path: str | Path) -> StoredResult | None:
+    """The result at ``path`` read with the sweeps' rule (:func:`is_complete_result`'s), verified once; None
+    where there is no complete one (missing, unfinished, damaged, or an unsealed version 1 file)."""
+    try:
+        return read_result(path, strict=True)
+    except ResultFileError:
+        return None
+
+
 def is_complete_result(path: str | Path) -> bool:
     """True when ``path`` is a complete, intact porefluid result (:func:`verify_result`); sweeps skip those."""
     try:

@@ -252,17 +252,13 @@ class ScenePoint:
 
 def scene_points(sweep) -> list[ScenePoint]:
     """Predicted points of a sweep's scenes; simulated behaviour where a complete result exists."""
-    from ..results.files import ResultFileError, read_result
+    from ..results.files import read_complete_result
 
     points = []
     for scene in sweep.scenes:
         numbers = resolve(scene.scenario).numbers
         path, behaviour = None, None
-        try:
-            # (the sweeps' rule, and the file verified once: is_complete_result and a read verified it twice)
-            stored = read_result(scene.result_path, strict=True)
-        except ResultFileError:
-            stored = None  # missing or damaged: a predicted point alone
+        stored = read_complete_result(scene.result_path)  # (None: missing or damaged, a predicted point alone)
         if stored is not None:
             path, behaviour = scene.result_path, simulated_behaviour(stored)
         points.append(ScenePoint(name=scene.label, packing_excess=numbers.packing_excess,

@@ -115,14 +115,10 @@ def points_of(sweep) -> list[ScalingPoint]:
         Naming the scenes without a complete result (failed or not run).
     """
     from ..numerics import SimulationError
-    from ..results.files import ResultFileError, read_result
+    from ..results.files import read_complete_result
 
-    stored, missing = [], []
-    for scene in sweep.scenes:
-        try:
-            stored.append(read_result(scene.result_path, strict=True))  # (the sweeps' rule, verified once)
-        except ResultFileError:
-            missing.append(scene.label)
+    stored = [read_complete_result(scene.result_path) for scene in sweep.scenes]
+    missing = [scene.label for scene, result in zip(sweep.scenes, stored) if result is None]
     if missing:
         raise SimulationError(f"scaling: no complete result for {', '.join(missing)} (see {sweep.summary_path})")
     return [point_of(result, scene.scenario, scene.label) for result, scene in zip(stored, sweep.scenes)]
