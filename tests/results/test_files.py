@@ -14,6 +14,7 @@ from porefluid.results.files import (
     ResultFileError,
     atomic_path,
     is_complete_result,
+    read_complete_result,
     read_result,
     verify_result,
     write_result,
@@ -152,6 +153,17 @@ def test_incomplete_file_is_not_complete(tmp_path):
     broken.write_bytes(b"not hdf5")
     assert not is_complete_result(broken)
     assert not is_complete_result(tmp_path / "absent.h5")
+
+
+def test_read_complete_result_reads_what_a_sweep_counts_as_done_and_nothing_else(dense_result, tmp_path):
+    """The studies' one reading: the result where is_complete_result holds, None where it does not."""
+    _, result, path = dense_result
+    stored = read_complete_result(path)
+    np.testing.assert_array_equal(stored["impactor/penetration"], result.trajectory["penetration"])
+    broken = tmp_path / "broken.h5"
+    broken.write_bytes(b"not hdf5")
+    for incomplete in (broken, tmp_path / "absent.h5", VERSION_1_FILE):  # the last read by read_result, not here
+        assert not is_complete_result(incomplete) and read_complete_result(incomplete) is None
 
 
 def _variables(f):
