@@ -4,6 +4,8 @@ Parsed with ast, so lazy imports inside functions count too.
 """
 
 import ast
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -99,3 +101,24 @@ def test_every_module_has_a_test_file(path):
             assert marker in (ROOT / "tests" / test_file).read_text(encoding="utf-8"), (relative, test_file)
     else:
         assert mirrored.is_file(), f"no {mirrored.relative_to(ROOT)} for {relative}"
+
+
+def test_the_command_line_and_the_result_files_load_without_fipy():
+    """FiPy and SciPy's sparse solvers (most of a second) load with the first run, not with the parser.
+
+    ``porefluid --help``, a bad input's one-line error, and a sweep's parent process (which only loads the
+    scenes, hands them to the workers and reads their result files back) need neither: the parent of
+    ``porefluid sweep -j 2`` then reaches its pool about half a second sooner (the workers' fork server
+    imports the numerics itself).  ``porefluid.numerics`` gives its names on first use.
+    """
+    code = ("import sys, porefluid.cli.main, porefluid.studies.sweep, porefluid.results.files; "
+            "print(sorted(m for m in ('fipy', 'porefluid.numerics.controller', 'scipy.sparse.linalg') "
+            "if m in sys.modules))")
+    loaded = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, check=True)
+    assert loaded.stdout.strip() == "[]"
+    from porefluid import numerics
+    from porefluid.numerics.controller import Simulation
+
+    assert numerics.Simulation is Simulation and "run_scenario" in dir(numerics)
+    with pytest.raises(AttributeError, match="no attribute 'simulation'"):
+        numerics.simulation  # noqa: B018 - the lookup is the test

@@ -158,15 +158,16 @@ def _suite(args) -> int:
         from ..scenario.loading import load_scenario
 
         cell = load_scenario(dense, args.set).impactor.diameter / SWEEP_CELLS_PER_DIAMETER
-        print(f"  running a sweep of {n_scenes} equal scenes on 1 worker, then on 2 ...", file=sys.stderr, flush=True)
-        sweep = sweep_speedup(load_scenario(dense, list(args.set) + [f"numerics.cell_size={cell!r}"]), n_scenes, 2)
-        print(f"  sweep of {sweep['n_scenes']} equal dense_water scenes at D/{SWEEP_CELLS_PER_DIAMETER}: "
-              f"{sweep['serial_time']:.1f} s on 1 worker, {sweep['parallel_time']:.1f} s on "
-              f"{sweep['workers']}: -j {sweep['workers']} is {sweep['speedup']:.2f}x -j 1 "
+        print(f"  running 'porefluid sweep' over {n_scenes} equal scenes with -j 1, then -j 2 ...", file=sys.stderr,
+              flush=True)
+        sweep = sweep_speedup(dense, list(args.set) + [f"numerics.cell_size={cell!r}"], n_scenes, 2)
+        print(f"  'porefluid sweep' of {sweep['n_scenes']} equal dense_water scenes at D/{SWEEP_CELLS_PER_DIAMETER}, "
+              f"each pass a new interpreter: {sweep['serial_time']:.1f} s with -j 1, {sweep['parallel_time']:.1f} s "
+              f"with -j {sweep['workers']}: -j {sweep['workers']} is {sweep['speedup']:.2f}x -j 1 "
               f"(load average {sweep['load_average']:.2f} at the end)")
-        print(f"  of which: the scenes took {sweep['side_by_side_slowdown']:.2f}x as long side by side as one at "
-              f"a time; the sweep's bookkeeping (lock, summary) {sweep['bookkeeping_time']:.1f} s a pass; the "
-              f"pool's own time (the workers' start-up and shut-down, their uneven shares) "
-              f"{sweep['pool_overhead']:.1f} s, without which -j {sweep['workers']} would be "
+        print(f"  of which: the time loops took {sweep['side_by_side_slowdown']:.2f}x as long side by side as one "
+              f"at a time; start-up and bookkeeping (imports, lock, set-ups, files, summary) "
+              f"{sweep['bookkeeping_time']:.1f} s a pass; the pool's own time (the workers' start-up and shut-down, "
+              f"their uneven shares) {sweep['pool_overhead']:.1f} s, without which -j {sweep['workers']} would be "
               f"{sweep['speedup_without_pool_overhead']:.2f}x")
     return 0

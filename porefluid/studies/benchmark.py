@@ -363,53 +363,77 @@ def measure_suite(scenario_folder, cases=SUITE, growth_cells=GROWTH_CELLS, extra
 #: (a spawned interpreter importing FiPy), so the figure measured the start-up more than the sweep; the
 #: sweeps users run are at D/63-D/96 (scenarios/sweeps).
 SWEEP_SCENES, SWEEP_CELLS_PER_DIAMETER = 4, 96
+#: What tells the sweep's copies apart: their snapshot counts (the sweep runs equal scenes once), which cost
+#: nothing measurable (a snapshot is two fields copied, a few a run).
+SWEEP_COPY_KEY, SWEEP_FIRST_SNAPSHOTS = "output.snapshots", 20
 
 
-def sweep_speedup(scenario, n_scenes: int = SWEEP_SCENES, workers: int = 2) -> dict:
-    """Wall time of a sweep of ``n_scenes`` copies of ``scenario`` on 1 worker and on ``workers``.
+def sweep_speedup(scenario_path, extra_sets=(), n_scenes: int = SWEEP_SCENES, workers: int = 2) -> dict:
+    """Wall time of ``porefluid sweep`` over ``n_scenes`` copies of a scenario, with ``-j 1`` and ``-j workers``.
 
-    Each copy has its own label, so the sweep runs every one (equal scenes would be run once); each
-    pass writes into its own temporary folder, so neither reuses the other's results.  The parallel
-    pass pays the workers' start-up (the sweep's fork server importing porefluid, or a spawned interpreter
-    each: :func:`porefluid.studies.sweep.worker_context`), as a user's sweep does.
+    Each pass is the command as a user types it, in a new interpreter, into its own temporary folder (so
+    neither reuses the other's results): both pay the interpreter's start-up and the sweep's bookkeeping, and
+    the parallel one also the workers' (the sweep's fork server importing porefluid, or a spawned interpreter
+    each: :func:`porefluid.studies.sweep.worker_context`).  (Until 2026-12-24 the two passes ran in the
+    benchmark's own interpreter, where the serial pass had nothing left to import: that left the parallel
+    pass's start-up as its whole difference, and the figure 0.1-0.2 lower than a user's two commands.)
+    The copies differ in their snapshot count alone (:data:`SWEEP_COPY_KEY`); ``extra_sets`` are
+    ``section.key=value`` overrides of every copy (one of that key is left out: it would make them one scene).
 
-    The loss against ``workers`` x is split, from each scene's own wall time: how much longer the scenes
-    take side by side than one at a time (``side_by_side_slowdown``: the cores share their caches and memory
-    bus); the sweep's bookkeeping, which neither pass spreads (``bookkeeping_time``: the serial pass less its
-    scenes); and the pool's own time (``pool_overhead``: what the parallel pass spends beyond its scenes
-    spread evenly over the workers and that bookkeeping: the workers' start-up and shut-down, and their
-    uneven shares, the last scene's worker finishing after the other), without which the speed-up would be
+    The loss against ``workers`` x is split, from each scene's time loop (its result file's ``wall_time``, in
+    the summary table): how much longer the loops take side by side than one at a time
+    (``side_by_side_slowdown``: the cores share their caches and memory bus); what the serial pass spends
+    outside them (``bookkeeping_time``: the interpreter's start-up, the lock, each scene's set-up and result
+    file, the summary table); and the pool's own time (``pool_overhead``: what the parallel pass spends beyond
+    its loops spread evenly over the workers and that bookkeeping: the workers' start-up and shut-down, and
+    their uneven shares, the last scene's worker finishing after the other; the scenes' set-ups and files,
+    which the workers share, count in it as a saving), without which the speed-up would be
     ``speedup_without_pool_overhead``.
     """
-    import dataclasses
+    import csv
+    import subprocess
+    import sys
     import tempfile
 
-    from .sweep import run_sweep, sweep_of_scenes
-
-    scenes = [(dataclasses.replace(scenario, name=f"{scenario.name}_{k}"), f"{scenario.name} copy {k}")
-              for k in range(n_scenes)]
     times, scene_times = {}, {}
-    for count in (1, workers):
-        with tempfile.TemporaryDirectory(prefix="porefluid-sweep-speedup-") as folder:
+    with tempfile.TemporaryDirectory(prefix="porefluid-sweep-speedup-") as folder:
+        sweep_file = os.path.join(folder, "equal_scenes.toml")
+        copies = ", ".join(str(SWEEP_FIRST_SNAPSHOTS + k) for k in range(n_scenes))
+        with open(sweep_file, "w", encoding="utf-8") as f:
+            # (a TOML basic string: the path's backslashes and quotes escaped)
+            base = os.path.abspath(os.fspath(scenario_path)).replace("\\", "\\\\").replace('"', '\\"')
+            f.write(f'name = "equal_scenes"\nbase = "{base}"\n[vary]\n"{SWEEP_COPY_KEY}" = [{copies}]\n')
+        for count in (1, workers):
+            results = os.path.join(folder, f"j{count}")
+            command = [sys.executable, "-m", "porefluid", "sweep", sweep_file, "-o", results, "-j", str(count), "-q"]
+            for assignment in extra_sets:
+                if assignment.split("=", 1)[0].strip() != SWEEP_COPY_KEY:
+                    command += ["--set", assignment]
             start = time.perf_counter()
-            outcomes = run_sweep(sweep_of_scenes(scenes, folder), max_workers=count)
+            finished = subprocess.run(command, capture_output=True, text=True, check=False)
             times[count] = time.perf_counter() - start
-        failed = [o for o in outcomes if o.status != "done"]
-        if failed:
-            raise RuntimeError(f"sweep speed-up: scene {failed[0].scene.label!r} {failed[0].status}: "
-                               f"{failed[0].error}")
-        # Each scene's own wall time where it ran (set-up, time loop, result file).
-        scene_times[count] = sum(o.wall_time for o in outcomes)
-    # What a pass spends outside its scenes (spread evenly over the workers): the sweep's own bookkeeping
-    # (its lock, the summary table, which reads every result back) in both, and in the parallel one also
-    # the pool's: the workers' start-up (a fork server or spawned interpreters importing porefluid), their
-    # shut-down, and the time one worker waits for the other at the end.
+            rows = []
+            if finished.returncode == 0:
+                with open(os.path.join(results, "summary.csv"), newline="", encoding="utf-8") as table:
+                    rows = list(csv.DictReader(table))
+            failed = [row for row in rows if row["status"] != "done"]
+            if finished.returncode != 0 or failed or len(rows) != n_scenes:
+                last_line = (finished.stderr.strip().splitlines() or [""])[-1]
+                raise RuntimeError(f"sweep speed-up: porefluid sweep -j {count}: exit {finished.returncode}, "
+                                   f"{len(rows) - len(failed)} of {n_scenes} scenes done: "
+                                   f"{failed[0]['error'] if failed else last_line}")
+            # Each scene's time loop where it ran (its result file's wall_time).
+            scene_times[count] = sum(float(row["wall_time"]) for row in rows)
+    # What a pass spends outside its scenes (spread evenly over the workers): the start-up and bookkeeping
+    # in both, and in the parallel one also the pool's: the workers' start-up (a fork server or spawned
+    # interpreters importing porefluid), their shut-down, and the time one worker waits for the other at the end.
     bookkeeping = times[1] - scene_times[1]
     pool = times[workers] - scene_times[workers] / workers - bookkeeping
     return {"n_scenes": n_scenes, "workers": workers, "serial_time": times[1], "parallel_time": times[workers],
             "speedup": times[1] / times[workers], "load_average": os.getloadavg()[0],
             "side_by_side_slowdown": scene_times[workers] / scene_times[1], "bookkeeping_time": bookkeeping,
-            "pool_overhead": pool, "speedup_without_pool_overhead": times[1] / (times[workers] - pool)}
+            "pool_overhead": pool, "speedup_without_pool_overhead": times[1] / (times[workers] - pool),
+            "serial_loops_time": scene_times[1], "parallel_loops_time": scene_times[workers]}
 
 
 def whole_run_time(scenario_path, extra_sets=()) -> dict:

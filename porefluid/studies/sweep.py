@@ -485,11 +485,12 @@ def worker_context():
     SciPy itself: two of them side by side took 1.0-1.2 s until both could run
     a scene, and 0.13 s to shut down, where a sweep of four D/96 scenes runs
     12 s on two workers.  The fork server is one such interpreter, started
-    once per sweep process with this module imported (its preload), which then
-    forks each worker: 0.67 s until both run, no shut-down of their own (a
-    scratch timing of the two pools, 2026-12-23).  The server holds no scene
-    state, no open file and no BLAS work, so a fork of it is as clean as a
-    spawned worker.  Two things differ: the server lives as long as the
+    once per sweep process with this module and the time loop imported (its
+    preload: the sweep's own process has not imported FiPy unless it ran a
+    scene itself), which then forks each worker: 0.67 s until both run, no
+    shut-down of their own (a scratch timing of the two pools, 2026-12-23).
+    The server holds no scene state, no open file and no BLAS work, so a fork
+    of it is as clean as a spawned worker.  Two things differ: the server lives as long as the
     process that started it (an interpreter with porefluid imported, 91 MiB
     resident), and the workers have the environment and ``sys.path`` that
     process had when its first pool started (porefluid's own settings reach
@@ -500,7 +501,7 @@ def worker_context():
     if sys.platform.startswith("linux") and "forkserver" in multiprocessing.get_all_start_methods():
         context = multiprocessing.get_context("forkserver")
         # (ignored once the server runs: it is one per process, and has imported this module already)
-        context.set_forkserver_preload([__name__, "porefluid.results.files"])
+        context.set_forkserver_preload([__name__, "porefluid.results.files", "porefluid.numerics.controller"])
         return context
     return multiprocessing.get_context("spawn")
 

@@ -80,8 +80,8 @@ def test_without_a_scenario_the_set_is_printed_side_by_side(monkeypatch, capsys)
         seen.update(folder=folder, growth=growth_cells, sets=extra_sets)
         return suite
 
-    def fake_sweep(scenario, n_scenes, workers):
-        seen.update(sweep=(scenario.numerics.cell_size, n_scenes, workers))
+    def fake_sweep(path, extra_sets, n_scenes, workers):
+        seen.update(sweep=(path, list(extra_sets), n_scenes, workers))
         return {"n_scenes": n_scenes, "workers": workers, "serial_time": 30.0, "parallel_time": 16.0,
                 "speedup": 1.875, "load_average": 0.4, "side_by_side_slowdown": 1.04, "bookkeeping_time": 0.5,
                 "pool_overhead": 0.9, "speedup_without_pool_overhead": 1.99}
@@ -99,13 +99,13 @@ def test_without_a_scenario_the_set_is_printed_side_by_side(monkeypatch, capsys)
     assert seen.pop("whole") == (dense, [])
     assert (f"a whole 'porefluid run {dense}': 7.50 s wall, its time loop 6.25 s, start-up, set-up and the file "
             f"1.25 s" in printed)
-    assert seen.pop("sweep") == (0.0252 / 96, 4, 2)
+    assert seen.pop("sweep") == (dense, [f"numerics.cell_size={0.0252 / 96!r}"], 4, 2)
     assert seen == {"folder": str(SCENARIOS), "growth": (24, 48), "sets": []}
-    assert ("sweep of 4 equal dense_water scenes at D/96: 30.0 s on 1 worker, 16.0 s on 2: -j 2 is 1.88x -j 1"
-            in printed)
-    assert ("of which: the scenes took 1.04x as long side by side as one at a time; the sweep's bookkeeping "
-            "(lock, summary) 0.5 s a pass; the pool's own time (the workers' start-up and shut-down, their uneven "
-            "shares) 0.9 s, without which -j 2 would be 1.99x" in printed)
+    assert ("'porefluid sweep' of 4 equal dense_water scenes at D/96, each pass a new interpreter: 30.0 s with "
+            "-j 1, 16.0 s with -j 2: -j 2 is 1.88x -j 1" in printed)
+    assert ("of which: the time loops took 1.04x as long side by side as one at a time; start-up and bookkeeping "
+            "(imports, lock, set-ups, files, summary) 0.5 s a pass; the pool's own time (the workers' start-up and "
+            "shut-down, their uneven shares) 0.9 s, without which -j 2 would be 1.99x" in printed)
     for words in ("dense_water, default model", "loose_water (sinks)", "dense_water, paper preset", "6.12",
                   "1729 steps deeper than D/2 (to 1.67 D), each 0.44 x a step above D/2",
                   "cached factors at most 70.0 MiB (qdldl, numerics.linear_solver)", "cells^0.49", "cells^1.25",

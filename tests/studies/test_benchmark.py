@@ -119,16 +119,19 @@ def test_the_suite_measures_each_case_and_fits_the_growth(monkeypatch):
 
 @pytest.mark.slow
 def test_sweep_speedup_runs_every_copy_on_each_worker_count():
-    """Equal scenes, each labelled apart, all run on 1 worker and on 2; the ratio is the two wall times'."""
-    scenario = load_scenario(SCENARIOS / "dense_water.toml", SMALL)
-    sweep = benchmark.sweep_speedup(scenario, n_scenes=2, workers=2)
+    """Equal scenes, each labelled apart, all run by 'porefluid sweep' with -j 1 and -j 2; the ratio is the two
+    commands' wall times."""
+    sweep = benchmark.sweep_speedup(SCENARIOS / "dense_water.toml", SMALL, n_scenes=2, workers=2)
     assert sweep["n_scenes"] == 2 and sweep["workers"] == 2
     assert sweep["serial_time"] > 0 and sweep["parallel_time"] > 0
     assert sweep["speedup"] == pytest.approx(sweep["serial_time"] / sweep["parallel_time"], rel=1e-12)
-    # The split of the loss (its sizes are timings, which no test holds) rests on each scene's own wall time:
-    # were those lost (zero), the slowdown would be 0/0 and the bookkeeping the whole serial pass.
-    assert math.isfinite(sweep["side_by_side_slowdown"]) and sweep["side_by_side_slowdown"] > 0
-    assert 0 < sweep["bookkeeping_time"] < 0.5 * sweep["serial_time"]
+    # The split of the loss (its sizes are timings, which no test holds) rests on each scene's time loop, read
+    # from the passes' summary tables: were those lost (zero), the slowdown would be 0/0 and the bookkeeping the
+    # whole serial pass.
+    assert 0 < sweep["serial_loops_time"] < sweep["serial_time"]
+    assert 0 < sweep["parallel_loops_time"] < sweep["workers"] * sweep["parallel_time"]
+    assert sweep["side_by_side_slowdown"] == pytest.approx(sweep["parallel_loops_time"] / sweep["serial_loops_time"])
+    assert sweep["bookkeeping_time"] == pytest.approx(sweep["serial_time"] - sweep["serial_loops_time"])
     assert math.isfinite(sweep["pool_overhead"]) and math.isfinite(sweep["speedup_without_pool_overhead"])
 
 
