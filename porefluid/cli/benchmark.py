@@ -166,8 +166,7 @@ def _suite(args) -> int:
               f"with -j {sweep['workers']}: -j {sweep['workers']} is {sweep['speedup']:.2f}x -j 1 "
               f"(load average {sweep['load_average']:.2f} at the end)")
         print(f"  of which: the time loops took {sweep['side_by_side_slowdown']:.2f}x as long side by side as one "
-              f"at a time; start-up and bookkeeping (imports, lock, set-ups, files, summary) "
-              f"{sweep['bookkeeping_time']:.1f} s a pass; the pool's own time (the workers' start-up and shut-down, "
-              f"their uneven shares) {sweep['pool_overhead']:.1f} s, without which -j {sweep['workers']} would be "
-              f"{sweep['speedup_without_pool_overhead']:.2f}x")
+              f"at a time; outside them (start-up, lock, set-ups, files, summary; with -j {sweep['workers']} also "
+              f"the workers' start-up and shut-down and their uneven shares) {sweep['serial_outside_loops']:.1f} s "
+              f"with -j 1, {sweep['parallel_outside_loops']:.1f} s with -j {sweep['workers']}")
     return 0

@@ -375,20 +375,19 @@ def sweep_speedup(scenario_path, extra_sets=(), n_scenes: int = SWEEP_SCENES, wo
     neither reuses the other's results): both pay the interpreter's start-up and the sweep's bookkeeping, and
     the parallel one also the workers' (the sweep's fork server importing porefluid, or a spawned interpreter
     each: :func:`porefluid.studies.sweep.worker_context`).  (Until 2026-12-24 the two passes ran in the
-    benchmark's own interpreter, where the serial pass had nothing left to import: that left the parallel
-    pass's start-up as its whole difference, and the figure 0.1-0.2 lower than a user's two commands.)
+    benchmark's own interpreter, where the serial pass had nothing left to import and paid none of the
+    start-up that a user's ``-j 1`` pays.)
     The copies differ in their snapshot count alone (:data:`SWEEP_COPY_KEY`); ``extra_sets`` are
     ``section.key=value`` overrides of every copy (one of that key is left out: it would make them one scene).
 
     The loss against ``workers`` x is split, from each scene's time loop (its result file's ``wall_time``, in
     the summary table): how much longer the loops take side by side than one at a time
-    (``side_by_side_slowdown``: the cores share their caches and memory bus); what the serial pass spends
-    outside them (``bookkeeping_time``: the interpreter's start-up, the lock, each scene's set-up and result
-    file, the summary table); and the pool's own time (``pool_overhead``: what the parallel pass spends beyond
-    its loops spread evenly over the workers and that bookkeeping: the workers' start-up and shut-down, and
-    their uneven shares, the last scene's worker finishing after the other; the scenes' set-ups and files,
-    which the workers share, count in it as a saving), without which the speed-up would be
-    ``speedup_without_pool_overhead``.
+    (``side_by_side_slowdown``: the cores share their caches and memory bus), and what each pass spends outside
+    its loops, the parallel one's counted as its wall time less its loops spread evenly over the workers
+    (``serial_outside_loops``, ``parallel_outside_loops``: the interpreter's start-up, the lock, each scene's
+    set-up and result file, the summary table; with ``workers``, also the workers' start-up and shut-down and
+    their uneven shares, the last scene's worker finishing after the other, less the set-ups and files they
+    share).
     """
     import csv
     import subprocess
@@ -424,16 +423,12 @@ def sweep_speedup(scenario_path, extra_sets=(), n_scenes: int = SWEEP_SCENES, wo
                                    f"{failed[0]['error'] if failed else last_line}")
             # Each scene's time loop where it ran (its result file's wall_time).
             scene_times[count] = sum(float(row["wall_time"]) for row in rows)
-    # What a pass spends outside its scenes (spread evenly over the workers): the start-up and bookkeeping
-    # in both, and in the parallel one also the pool's: the workers' start-up (a fork server or spawned
-    # interpreters importing porefluid), their shut-down, and the time one worker waits for the other at the end.
-    bookkeeping = times[1] - scene_times[1]
-    pool = times[workers] - scene_times[workers] / workers - bookkeeping
     return {"n_scenes": n_scenes, "workers": workers, "serial_time": times[1], "parallel_time": times[workers],
             "speedup": times[1] / times[workers], "load_average": os.getloadavg()[0],
-            "side_by_side_slowdown": scene_times[workers] / scene_times[1], "bookkeeping_time": bookkeeping,
-            "pool_overhead": pool, "speedup_without_pool_overhead": times[1] / (times[workers] - pool),
-            "serial_loops_time": scene_times[1], "parallel_loops_time": scene_times[workers]}
+            "side_by_side_slowdown": scene_times[workers] / scene_times[1],
+            "serial_loops_time": scene_times[1], "parallel_loops_time": scene_times[workers],
+            "serial_outside_loops": times[1] - scene_times[1],
+            "parallel_outside_loops": times[workers] - scene_times[workers] / workers}
 
 
 def whole_run_time(scenario_path, extra_sets=()) -> dict:

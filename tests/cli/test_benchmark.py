@@ -83,8 +83,8 @@ def test_without_a_scenario_the_set_is_printed_side_by_side(monkeypatch, capsys)
     def fake_sweep(path, extra_sets, n_scenes, workers):
         seen.update(sweep=(path, list(extra_sets), n_scenes, workers))
         return {"n_scenes": n_scenes, "workers": workers, "serial_time": 30.0, "parallel_time": 16.0,
-                "speedup": 1.875, "load_average": 0.4, "side_by_side_slowdown": 1.04, "bookkeeping_time": 0.5,
-                "pool_overhead": 0.9, "speedup_without_pool_overhead": 1.99}
+                "speedup": 1.875, "load_average": 0.4, "side_by_side_slowdown": 1.04, "serial_loops_time": 27.0,
+                "parallel_loops_time": 28.1, "serial_outside_loops": 3.0, "parallel_outside_loops": 1.95}
 
     def fake_whole_run(path, extra_sets=()):
         seen.update(whole=(path, list(extra_sets)))
@@ -103,9 +103,9 @@ def test_without_a_scenario_the_set_is_printed_side_by_side(monkeypatch, capsys)
     assert seen == {"folder": str(SCENARIOS), "growth": (24, 48), "sets": []}
     assert ("'porefluid sweep' of 4 equal dense_water scenes at D/96, each pass a new interpreter: 30.0 s with "
             "-j 1, 16.0 s with -j 2: -j 2 is 1.88x -j 1" in printed)
-    assert ("of which: the time loops took 1.04x as long side by side as one at a time; start-up and bookkeeping "
-            "(imports, lock, set-ups, files, summary) 0.5 s a pass; the pool's own time (the workers' start-up and "
-            "shut-down, their uneven shares) 0.9 s, without which -j 2 would be 1.99x" in printed)
+    assert ("of which: the time loops took 1.04x as long side by side as one at a time; outside them (start-up, "
+            "lock, set-ups, files, summary; with -j 2 also the workers' start-up and shut-down and their uneven "
+            "shares) 3.0 s with -j 1, 1.9 s with -j 2" in printed)
     for words in ("dense_water, default model", "loose_water (sinks)", "dense_water, paper preset", "6.12",
                   "1729 steps deeper than D/2 (to 1.67 D), each 0.44 x a step above D/2",
                   "cached factors at most 70.0 MiB (qdldl, numerics.linear_solver)", "cells^0.49", "cells^1.25",

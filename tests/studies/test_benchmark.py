@@ -131,8 +131,8 @@ def test_sweep_speedup_runs_every_copy_on_each_worker_count():
     assert 0 < sweep["serial_loops_time"] < sweep["serial_time"]
     assert 0 < sweep["parallel_loops_time"] < sweep["workers"] * sweep["parallel_time"]
     assert sweep["side_by_side_slowdown"] == pytest.approx(sweep["parallel_loops_time"] / sweep["serial_loops_time"])
-    assert sweep["bookkeeping_time"] == pytest.approx(sweep["serial_time"] - sweep["serial_loops_time"])
-    assert math.isfinite(sweep["pool_overhead"]) and math.isfinite(sweep["speedup_without_pool_overhead"])
+    assert sweep["serial_outside_loops"] == pytest.approx(sweep["serial_time"] - sweep["serial_loops_time"])
+    assert sweep["parallel_outside_loops"] == pytest.approx(sweep["parallel_time"] - sweep["parallel_loops_time"] / 2)
 
 
 def test_a_whole_run_is_timed_in_a_new_interpreter_and_split_at_its_time_loop():
