@@ -20,8 +20,8 @@ def add_command(subparsers, name: str) -> None:
     p.add_argument("--growth", type=int, nargs="*", default=None, metavar="CELLS_PER_D",
                    help="cells per diameter of the growth fit (default 24 48 96; none: no fit)")
     p.add_argument("--sweep-scenes", type=int, default=None, metavar="N",
-                   help="equal dense_water scenes (D/96) of the sweep timed on 1 worker and on 2 "
-                        "(default 4; 0: not timed)")
+                   help="equal dense_water scenes (D/96) of the 'porefluid sweep' timed with -j 1 and -j 2, "
+                        "each in a new interpreter (default 4; 0: not timed)")
     p.add_argument("--no-whole-run", action="store_true",
                    help="do not time a whole 'porefluid run scenarios/dense_water.toml' in a new interpreter")
     p.set_defaults(handler=_cmd_benchmark)
