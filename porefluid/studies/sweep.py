@@ -486,8 +486,8 @@ def worker_context():
     a scene, and 0.13 s to shut down, where a sweep of four D/96 scenes runs
     12 s on two workers.  The fork server is one such interpreter, started
     once per sweep process with this module and the time loop imported (its
-    preload: the sweep's own process has not imported FiPy unless it ran a
-    scene itself), which then forks each worker: 0.67 s until both run, no
+    preload, by name: importing this module alone no longer brings the time
+    loop and FiPy in), which then forks each worker: 0.67 s until both run, no
     shut-down of their own (a scratch timing of the two pools, 2026-12-23).
     The server holds no scene state, no open file and no BLAS work, so a fork
     of it is as clean as a spawned worker.  Two things differ: the server lives as long as the
