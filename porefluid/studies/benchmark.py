@@ -39,6 +39,8 @@ from __future__ import annotations
 import math
 import os
 import resource
+import subprocess
+import sys
 import time
 
 import numpy as np
@@ -368,6 +370,18 @@ SWEEP_SCENES, SWEEP_CELLS_PER_DIAMETER = 4, 96
 SWEEP_COPY_KEY, SWEEP_FIRST_SNAPSHOTS = "output.snapshots", 20
 
 
+def _timed_porefluid(arguments, extra_sets=()) -> tuple[subprocess.CompletedProcess, float, str]:
+    """``python -m porefluid ARGUMENTS --set ...`` in a new interpreter, as a user types it: (the finished
+    process, its wall time, its last line on stderr, which names what went wrong when it failed)."""
+    command = [sys.executable, "-m", "porefluid", *arguments]
+    for assignment in extra_sets:
+        command += ["--set", assignment]
+    start = time.perf_counter()
+    finished = subprocess.run(command, capture_output=True, text=True, check=False)
+    elapsed = time.perf_counter() - start
+    return finished, elapsed, (finished.stderr.strip().splitlines() or [""])[-1]
+
+
 def sweep_speedup(scenario_path, extra_sets=(), n_scenes: int = SWEEP_SCENES, workers: int = 2) -> dict:
     """Wall time of ``porefluid sweep`` over ``n_scenes`` copies of a scenario, with ``-j 1`` and ``-j workers``.
 
@@ -390,10 +404,9 @@ def sweep_speedup(scenario_path, extra_sets=(), n_scenes: int = SWEEP_SCENES, wo
     share).
     """
     import csv
-    import subprocess
-    import sys
     import tempfile
 
+    copy_sets = [a for a in extra_sets if a.split("=", 1)[0].strip() != SWEEP_COPY_KEY]
     times, scene_times = {}, {}
     with tempfile.TemporaryDirectory(prefix="porefluid-sweep-speedup-") as folder:
         sweep_file = os.path.join(folder, "equal_scenes.toml")
@@ -404,20 +417,14 @@ def sweep_speedup(scenario_path, extra_sets=(), n_scenes: int = SWEEP_SCENES, wo
             f.write(f'name = "equal_scenes"\nbase = "{base}"\n[vary]\n"{SWEEP_COPY_KEY}" = [{copies}]\n')
         for count in (1, workers):
             results = os.path.join(folder, f"j{count}")
-            command = [sys.executable, "-m", "porefluid", "sweep", sweep_file, "-o", results, "-j", str(count), "-q"]
-            for assignment in extra_sets:
-                if assignment.split("=", 1)[0].strip() != SWEEP_COPY_KEY:
-                    command += ["--set", assignment]
-            start = time.perf_counter()
-            finished = subprocess.run(command, capture_output=True, text=True, check=False)
-            times[count] = time.perf_counter() - start
+            finished, times[count], last_line = _timed_porefluid(
+                ["sweep", sweep_file, "-o", results, "-j", str(count), "-q"], copy_sets)
             rows = []
             if finished.returncode == 0:
                 with open(os.path.join(results, "summary.csv"), newline="", encoding="utf-8") as table:
                     rows = list(csv.DictReader(table))
             failed = [row for row in rows if row["status"] != "done"]
             if finished.returncode != 0 or failed or len(rows) != n_scenes:
-                last_line = (finished.stderr.strip().splitlines() or [""])[-1]
                 raise RuntimeError(f"sweep speed-up: porefluid sweep -j {count}: exit {finished.returncode}, "
                                    f"{len(rows) - len(failed)} of {n_scenes} scenes done: "
                                    f"{failed[0]['error'] if failed else last_line}")
@@ -438,22 +445,14 @@ def whole_run_time(scenario_path, extra_sets=()) -> dict:
     writing, into a temporary folder.  ``time_loop`` is the run's own wall time (its file's
     ``diagnostics_wall_time``); ``outside_loop`` the rest.
     """
-    import subprocess
-    import sys
     import tempfile
 
     from ..results.files import read_result
 
     with tempfile.TemporaryDirectory(prefix="porefluid-whole-run-") as folder:
         output = os.path.join(folder, "run.h5")
-        command = [sys.executable, "-m", "porefluid", "run", os.fspath(scenario_path), "-o", output]
-        for assignment in extra_sets:
-            command += ["--set", assignment]
-        start = time.perf_counter()
-        finished = subprocess.run(command, capture_output=True, text=True)
-        total = time.perf_counter() - start
+        finished, total, last_line = _timed_porefluid(["run", os.fspath(scenario_path), "-o", output], extra_sets)
         if finished.returncode != 0:
-            last_line = (finished.stderr.strip().splitlines() or [""])[-1]
             raise RuntimeError(f"whole run of {scenario_path}: exit {finished.returncode}: {last_line}")
         loop = float(read_result(output).attributes["diagnostics_wall_time"])
     return {"total_time": total, "time_loop": loop, "outside_loop": total - loop}

@@ -55,4 +55,3 @@ def test_sphere_bearing_stress_is_the_immersed_weight_on_the_contact_area():
     assert sphere_bearing_stress(immersed, diameter / 2) == pytest.approx(247.1, rel=1e-3)
     assert sphere_bearing_stress(immersed, 0.0) == 0.0           # before contact
     assert sphere_bearing_stress(-immersed, diameter / 2) == 0.0  # lighter than the fluid: no load
-
