@@ -88,9 +88,11 @@ def _shares(numbers) -> str:
     shares = numbers["time_shares"]
     exact = numbers.get("n_exact_factorizations", 0)
     low_rank = numbers.get("n_low_rank_operators", 0)
+    ramp = numbers.get("n_ramp_factorizations", 0)
     return ("the run's time is " + ", ".join(f"{value:.0%} {name}" for name, value in shares.items())
             + f"; {exact} of its {numbers['n_factorizations']} factorisations off the lattice (first contact, "
-              f"cavities), {low_rank} operators off it solved as corrections of lattice factors")
+              f"cavities), {ramp} for the start-up ramp's shorter steps (the rest at its longest), {low_rank} "
+              "operators off the lattice solved as corrections of lattice factors")
 
 
 def _suite(args) -> int:

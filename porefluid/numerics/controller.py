@@ -86,6 +86,20 @@ def stop_crossing(old_time: float, old_speed: float, speed: float, dt: float, st
     return old_time + (old_speed - stop_speed) / (old_speed - speed) * dt
 
 
+def ramp_factorizations(operator) -> int:
+    """Factorisations at any storage weight c1/dt but the run's smallest: those of the start-up ramp.
+
+    A factor is of c1/dt M + K, so each step size of the ramp (and BDF2's c1 on the step after each change of
+    size) needs its own, where the run's longest steps, taken at one size, share one weight (one factor per
+    lattice position).  A step retried shorter also counts here.
+    """
+    weights = getattr(operator, "factorization_weights", None)
+    if not weights:
+        return 0
+    smallest = min(weights)
+    return sum(count for weight, count in weights.items() if weight != smallest)
+
+
 class Simulation:
     """One scene's discrete problem and its time loop.
 
@@ -276,6 +290,7 @@ class Simulation:
             "n_factorizations": op.n_factorizations, "n_triangular_solves": op.n_solves,
             "n_exact_factorizations": getattr(op, "n_exact_factorizations", 0),
             "n_low_rank_operators": getattr(op, "n_low_rank_operators", 0),
+            "n_ramp_factorizations": ramp_factorizations(op),
             "assembly_time": op.assembly_time, "factorization_time": op.factorization_time,
             "solve_time": op.solve_time,
             "geometry_time": problem.geometry_time, "closure_time": problem.closure_time,

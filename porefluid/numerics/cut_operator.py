@@ -33,7 +33,7 @@ from __future__ import annotations
 import logging
 import math
 import time
-from collections import OrderedDict
+from collections import Counter, OrderedDict
 from typing import Callable
 
 import numpy as np
@@ -169,6 +169,7 @@ class CutOperator:
         self._systems: OrderedDict[tuple, sparse.csr_matrix] = OrderedDict()
         self.n_factorizations = 0
         self.n_exact_factorizations = 0  # of them, of an operator off the lattice (the first contact, cavities)
+        self.factorization_weights: Counter = Counter()  # of them, how many at each storage weight c1/dt
         self.n_solves = 0
         self.assembly_time = time.perf_counter() - start
         self.factorization_time = 0.0
@@ -318,6 +319,7 @@ class CutOperator:
             self.factorization_time += time.perf_counter() - start
             self.n_factorizations += 1
             self.n_exact_factorizations += k[0] == "exact"
+            self.factorization_weights[storage_weight] += 1
             self._factors[key] = lu
             while len(self._factors) > FACTOR_CACHE_SIZE:
                 self._retire(self._factors.popitem(last=False)[1])

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import logging
 import time
-from collections import OrderedDict
+from collections import Counter, OrderedDict
 
 import numpy as np
 import scipy.sparse as sparse
@@ -105,6 +105,7 @@ class DarcyOperator:
         self._spare: LDLFactor | None = None
         self._columns: dict[float, np.ndarray] = {}
         self.n_factorizations = 0
+        self.factorization_weights: Counter = Counter()  # of them, how many at each storage weight c1/dt
         self.n_solves = 0
         self.assembly_time = time.perf_counter() - start
         self.factorization_time = 0.0
@@ -134,6 +135,7 @@ class DarcyOperator:
             self._spare = None
             self.factorization_time += time.perf_counter() - start
             self.n_factorizations += 1
+            self.factorization_weights[storage_weight] += 1
             self._factors[storage_weight] = lu
             self._columns[storage_weight] = np.empty((0, self.grid.n_cells))
             logger.debug("factorised c M + K with c = %.6g 1/s (%d factors)", storage_weight, len(self._factors))

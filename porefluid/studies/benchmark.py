@@ -254,6 +254,7 @@ def measure(scenario, fipy_steps: int = 3, fipy: bool = True) -> dict:
         "n_factorizations": d["n_factorizations"],
         "n_exact_factorizations": d.get("n_exact_factorizations", 0),
         "n_low_rank_operators": d.get("n_low_rank_operators", 0),
+        "n_ramp_factorizations": d.get("n_ramp_factorizations", 0),
         "run_factorization_time": d["factorization_time"],
         "run_solve_time": d["solve_time"],
         "peak_factor_bytes": getattr(operator, "peak_factor_bytes", math.nan),

@@ -11,7 +11,7 @@ FIGURES = {"scenario": "dense_water", "n_cells": 12544, "n_steps": 643, "run_wal
            "peak_memory_bytes": 305 * 2 ** 20, "linear_solver": "qdldl", "run_factorization_time": 0.238,
            "run_solve_time": 1.61,
            "fast_solve_times": {"QDLDL, L D L^T": {"between_steps": 2.3e-3, "hot_loop": 0.89e-3}},
-           "n_exact_factorizations": 9, "n_low_rank_operators": 31,
+           "n_exact_factorizations": 9, "n_low_rank_operators": 31, "n_ramp_factorizations": 4,
            "time_shares": {"solves": 0.41, "factorisations": 0.15, "closure": 0.12, "geometry": 0.08,
                            "the rest": 0.24}}
 
@@ -34,8 +34,9 @@ def test_benchmark_prints_every_figure(monkeypatch, capsys):
                  "factorisations and 1.61 s of solves in the run",
                  "QDLDL, L D L^T: 2.300 ms a solve between the steps, 0.890 ms in a hot loop",
                  "the run's time is 41% solves, 15% factorisations, 12% closure, 8% geometry, 24% the rest; "
-                 "9 of its 14 factorisations off the lattice (first contact, cavities), 31 operators off it solved as "
-                 "corrections of lattice factors"):
+                 "9 of its 14 factorisations off the lattice (first contact, cavities), 4 for the start-up ramp's "
+                 "shorter steps (the rest at its longest), 31 operators off the lattice solved as corrections of "
+                 "lattice factors"):
         assert line in printed, line
     assert "py-pde: not installed (pip install py-pde to compare with it)" in printed
 

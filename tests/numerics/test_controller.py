@@ -64,8 +64,24 @@ def test_the_run_reports_its_ladder_and_costs(dense_paper):
     # Per rung, c1/dt takes two values: BDF2 with step ratio 2 (the doubling step) and 1 (after
     # it); the first step adds backward Euler.  That is the 2 (k + 1) + 1 of the feasibility estimate.
     assert d["n_distinct_time_steps"] < d["n_factorizations"] <= 2 * d["n_distinct_time_steps"] + 1
+    # All but one of them serve the ramp: the longest steps, at one size, share one c1/dt.
+    assert d["n_ramp_factorizations"] == d["n_factorizations"] - 1
     assert d["coupling_evaluations"] >= d["n_steps"] and d["max_coupling_evaluations"] >= 2
     assert d["wall_time"] > 0 and d["pressure_model"] == "transient"
+
+
+def test_the_moving_sphere_factorises_once_per_lattice_position_at_its_longest_step(dense):
+    """After the ramp, a factor per lattice position the sphere's interval [k s, (k + 1) s] touches, no more.
+
+    The ramp's step sizes each take two c1/dt (BDF2 after a change of size, and at a constant one), bar the
+    longest's constant one: that weight is the run's smallest, shared by every lattice position.
+    """
+    d = dense.diagnostics
+    spacing = 0.5 * 0.002  # numerics.sphere_lattice = 0.5 core cells of COARSE's 2 mm
+    deepest_interval = math.floor(dense.trajectory["penetration"].max() / spacing)
+    assert d["closure_refreshes"] == 0 and d["n_exact_factorizations"] == 0
+    assert d["n_ramp_factorizations"] == 2 * d["n_distinct_time_steps"] - 1
+    assert d["n_factorizations"] - d["n_ramp_factorizations"] == deepest_interval + 2  # positions 0 ... k + 1
 
 
 @pytest.mark.slow
