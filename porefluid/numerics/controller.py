@@ -94,10 +94,7 @@ def ramp_factorizations(operator) -> int:
     lattice position).  A step retried shorter also counts here.
     """
     weights = getattr(operator, "factorization_weights", None)
-    if not weights:
-        return 0
-    smallest = min(weights)
-    return sum(count for weight, count in weights.items() if weight != smallest)
+    return sum(weights.values()) - weights[min(weights)] if weights else 0
 
 
 class Simulation:

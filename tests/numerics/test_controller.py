@@ -73,8 +73,9 @@ def test_the_run_reports_its_ladder_and_costs(dense_paper):
 def test_the_moving_sphere_factorises_once_per_lattice_position_at_its_longest_step(dense):
     """After the ramp, a factor per lattice position the sphere's interval [k s, (k + 1) s] touches, no more.
 
-    The ramp's step sizes each take two c1/dt (BDF2 after a change of size, and at a constant one), bar the
-    longest's constant one: that weight is the run's smallest, shared by every lattice position.
+    The ramp's step sizes each take two c1/dt (backward Euler on the first step, BDF2 after each change of size;
+    BDF2 at a constant size), bar the longest's constant one: that weight is the run's smallest, shared by every
+    lattice position.
     """
     d = dense.diagnostics
     spacing = 0.5 * 0.002  # numerics.sphere_lattice = 0.5 core cells of COARSE's 2 mm
