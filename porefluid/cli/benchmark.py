@@ -24,7 +24,22 @@ def add_command(subparsers, name: str) -> None:
                         "each in a new interpreter (default 4; 0: not timed)")
     p.add_argument("--no-whole-run", action="store_true",
                    help="do not time a whole 'porefluid run scenarios/dense_water.toml' in a new interpreter")
+    p.add_argument("--repeat", type=_positive_count, default=1, metavar="N",
+                   help="measure the set N times in a row, then print issue 9's targets with the smallest and "
+                        "largest value over the N (default 1)")
     p.set_defaults(handler=_cmd_benchmark)
+
+
+def _positive_count(text: str) -> int:
+    import argparse
+
+    try:
+        count = int(text)
+    except ValueError:
+        count = 0
+    if count < 1:
+        raise argparse.ArgumentTypeError(f"--repeat: {text!r} is not a whole number of passes, 1 or more")
+    return count
 
 
 def _cmd_benchmark(args) -> int:
@@ -92,10 +107,61 @@ def _shares(numbers) -> str:
     return ("the run's time is " + ", ".join(f"{value:.0%} {name}" for name, value in shares.items())
             + f"; {exact} of its {numbers['n_factorizations']} factorisations off the lattice (first contact, "
               f"cavities), {ramp} for the start-up ramp's shorter steps (the rest at its longest), {low_rank} "
-              "operators off the lattice solved as corrections of lattice factors")
+              "operators off the lattice solved as corrections of lattice factors"
+            + (f"; a step's solves and factorisations {numbers['linear_algebra_over_floor']:.2f} floors, with the "
+               f"closure and the geometry {numbers['essential_work_over_floor']:.2f}"
+               if "essential_work_over_floor" in numbers else ""))
 
 
 def _suite(args) -> int:
+    from datetime import UTC, datetime
+
+    from ..studies.benchmark import machine_description
+
+    started = datetime.now(UTC)
+    passes = []
+    for k in range(args.repeat):
+        if args.repeat > 1:
+            print(f"pass {k + 1} of {args.repeat}")
+        passes.append(_suite_pass(args))
+    _print_targets(passes, started, datetime.now(UTC), machine_description())
+    return 0
+
+
+def _print_targets(passes, started, finished, machine) -> None:
+    """Issue 9's targets over the passes, as a Markdown table (the README's), headed by the machine."""
+    from ..studies.benchmark import target_table
+
+    loads = [p["suite"]["load_average"] for p in passes] + [p["sweep"]["load_average"] for p in passes if p["sweep"]]
+    memory = machine["memory_bytes"]
+    versions = ", ".join(f"{name} {version}" for name, version in machine["versions"].items())
+    solver = passes[0]["suite"]["rows"][0]["linear_solver"] if passes[0]["suite"]["rows"] else "n/a"
+    span = f"{started:%Y-%m-%d %H:%M}-{finished:%H:%M} UTC"
+    print()
+    print(f"issue 9's targets, {len(passes)} pass{'es' if len(passes) > 1 else ''} of 'porefluid benchmark' "
+          f"({span}; {machine['cpu_count']} cores, {machine['processor']}, "
+          f"{memory / 2**30:.0f} GiB; load average {min(loads):.2f}-{max(loads):.2f}; Python {machine['python']}, "
+          f"{versions}; the runs' linear solver {solver}); each figure the smallest and largest over the passes:")
+    print()
+    print("| figure | measured | at this design's floor | target | met |")
+    print("|---|---|---|---|---|")
+    for entry in target_table(passes):
+        target = entry["target"]
+        low, high = (f"{entry[key]:.2f}" for key in ("smallest", "largest"))
+        measured = (low if low == high else f"{low}-{high}") + target.unit
+        floor = entry["design_floor"]
+        floor_text = "" if floor is None else (f"{floor[0]:.2f}" if f"{floor[0]:.2f}" == f"{floor[1]:.2f}"
+                                                else f"{floor[0]:.2f}-{floor[1]:.2f}") + target.unit
+        sign = "<=" if target.at_most else ">="
+        print(f"| {target.figure} | {measured} | {floor_text} | {sign} {target.bound:g}{target.unit} "
+              f"| {entry['n_met']} of {entry['n_passes']} |")
+    print()
+    print("at this design's floor: a step that cost only its solves, factorisations, closure and geometry (the "
+          "run's own timers), in floors, and FiPy's step against that")
+
+
+def _suite_pass(args) -> dict:
+    """One pass of the set, printed as it is measured: the suite, then the whole run and the sweep."""
     from ..studies.benchmark import (
         GROWTH_CELLS,
         SWEEP_CELLS_PER_DIAMETER,
@@ -148,8 +214,11 @@ def _suite(args) -> int:
     if suite["fit"]:
         print(f"  time per step grows as cells^{suite['fit']['step_exponent']:.2f}, "
               f"the floor as cells^{suite['fit']['floor_exponent']:.2f}")
-    print(f"  peak resident memory {max(r['peak_memory_bytes'] for r in suite['rows']) / 2**20:.1f} MiB")
+    # (a process's peak: with --repeat, a later pass's includes the earlier passes' growth runs)
+    print(f"  peak resident memory of the process so far "
+          f"{max(r['peak_memory_bytes'] for r in suite['rows']) / 2**20:.1f} MiB")
     dense = os.path.join(args.scenarios, "dense_water.toml")
+    whole = sweep = None
     if not args.no_whole_run:
         print("  running a whole porefluid run of dense_water in a new interpreter ...", file=sys.stderr, flush=True)
         whole = whole_run_time(dense, args.set)
@@ -171,4 +240,4 @@ def _suite(args) -> int:
               f"at a time; outside them (start-up, lock, set-ups, files, summary; with -j {sweep['workers']} also "
               f"the workers' start-up and shut-down and their uneven shares) {sweep['serial_outside_loops']:.1f} s "
               f"with -j 1, {sweep['parallel_outside_loops']:.1f} s with -j {sweep['workers']}")
-    return 0
+    return {"suite": suite, "whole": whole, "sweep": sweep}

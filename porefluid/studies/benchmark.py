@@ -29,7 +29,10 @@ preset, the paper preset's saturated contact (issue 9's other deep scene), and t
 step with the number of cells; FiPy beside the default model and beside the paper preset (the scene issue 9
 was written on);
 :func:`sweep_speedup` the wall time of a sweep of equal scenes on 1 worker and on 2;
-:func:`whole_run_time` the wall time of ``porefluid run`` as a user types it.
+:func:`whole_run_time` the wall time of ``porefluid run`` as a user types it;
+:func:`target_table` issue 9's targets (:data:`TARGETS`) over one or more passes of all that, beside what a
+step costs at this design's floor (its solves, factorisations, closure and geometry alone), and
+:func:`machine_description` what they were measured on.
 
 Only ratios measured in the same run are meaningful on a shared machine.
 """
@@ -42,6 +45,8 @@ import resource
 import subprocess
 import sys
 import time
+from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sparse
@@ -228,6 +233,7 @@ def measure(scenario, fipy_steps: int = 3, fipy: bool = True) -> dict:
     parts = {"solves": d["solve_time"], "factorisations": d["factorization_time"],
              "closure": d.get("closure_time", 0.0), "geometry": d.get("geometry_time", 0.0)}
     parts["the rest"] = loop_time - sum(parts.values())
+    shares = {name: value / loop_time if loop_time > 0 else math.nan for name, value in parts.items()}
     return {
         "scenario": scenario.name,
         "model_preset": d["model_preset"],
@@ -267,7 +273,12 @@ def measure(scenario, fipy_steps: int = 3, fipy: bool = True) -> dict:
         "step_over_fastest": cpu_per_step / fastest[fastest_name],
         "fipy_step_over_porefluid_step": fipy_time / cpu_per_step,
         "peak_memory_bytes": peak_memory,
-        "time_shares": {name: value / loop_time if loop_time > 0 else math.nan for name, value in parts.items()},
+        "time_shares": shares,
+        # What a step costs at the least in this design, in floors: the run's own shares of its time (wall
+        # clock) times its step (CPU time; one thread, so the two agree to the sampling): its solves and
+        # factorisations, and those with the closure and the geometry they must evaluate, all but "the rest".
+        "linear_algebra_over_floor": (shares["solves"] + shares["factorisations"]) * cpu_per_step / triangular,
+        "essential_work_over_floor": (1.0 - shares["the rest"]) * cpu_per_step / triangular,
         "py_pde": peer,
     }
 
@@ -509,3 +520,126 @@ def py_pde_peer(problem, scene, max_time_step: float, substeps: int = 20000) -> 
     return {"available": True, "version": pde.__version__, "shape": (n_r, n_z), "stiffness": stiffness,
             "implicit": implicit, "explicit_substep_time": per_substep, "substeps_per_step": per_step,
             "explicit_step_time": per_step * per_substep}
+
+
+#: Labels of :data:`SUITE`'s rows, as the targets read them.
+DENSE_DEFAULT, SINKING, DENSE_PAPER, SATURATED = (case[0] for case in SUITE)
+
+
+@dataclass(frozen=True)
+class Target:
+    """One of issue 9's targets: a figure each pass of the benchmark measures, and the bound it must keep.
+
+    ``value(one_pass)`` reads the figure from a pass (:func:`target_table`), None where the pass did not
+    measure it; ``design_floor(one_pass)``, for a step's cost in floors, what the same step's solves,
+    factorisations, closure and geometry cost (``essential_work_over_floor``): the least this design could
+    step for with every other line free (and for FiPy's ratio, that ratio were the step only that).
+    """
+
+    figure: str
+    bound: float
+    at_most: bool                 # True: the figure must not exceed the bound; False: not fall below it
+    value: Callable[[dict], float | None]
+    design_floor: Callable[[dict], float | None] | None = None
+    unit: str = ""
+
+    def met(self, value: float) -> bool:
+        return value <= self.bound if self.at_most else value >= self.bound
+
+
+def _row(one_pass: dict, label: str) -> dict | None:
+    return next((r for r in one_pass["suite"]["rows"] if r["label"] == label), None)
+
+
+def _of_row(label: str, key: str) -> Callable[[dict], float | None]:
+    def read(one_pass: dict) -> float | None:
+        row = _row(one_pass, label)
+        value = None if row is None else row.get(key)
+        return None if value is None or math.isnan(value) else float(value)
+    return read
+
+
+def _of(section: str, key: str) -> Callable[[dict], float | None]:
+    def read(one_pass: dict) -> float | None:
+        measured = one_pass.get(section) or {}
+        return measured.get(key)
+    return read
+
+
+def _step_target(label: str, bound: float) -> Target:
+    return Target(f"{label}: step / floor", bound, True, _of_row(label, "step_over_floor"),
+                  _of_row(label, "essential_work_over_floor"))
+
+
+def _fipy_target(label: str) -> Target:
+    def at_design_floor(one_pass: dict) -> float | None:
+        # FiPy's step against a porefluid step that cost only its solves, factorisations, closure and geometry
+        row = _row(one_pass, label) or {}
+        value = row.get("fipy_eq_solve_step", math.nan) / row.get("floor", math.nan) / row.get(
+            "essential_work_over_floor", math.nan)
+        return None if math.isnan(value) else value
+    return Target(f"FiPy's eq.solve per step / porefluid's ({label})", 30.0, False,
+                  _of_row(label, "fipy_step_over_porefluid_step"), at_design_floor, unit="x")
+
+
+#: Issue 9's targets, as its text sets them ("a handful" of factorisations has no number, so is not here).
+TARGETS = (
+    _step_target(DENSE_DEFAULT, 1.5),
+    _step_target(SINKING, 2.0),
+    _step_target(DENSE_PAPER, 1.5),
+    _step_target(SATURATED, 2.0),
+    Target(f"{SINKING}: a step deeper than D/2 / one above", 1.0, True,
+           _of_row(SINKING, "deep_step_over_shallow_step")),
+    Target(f"{SATURATED}: a step deeper than D/2 / one above", 1.0, True,
+           _of_row(SATURATED, "deep_step_over_shallow_step")),
+    _fipy_target(DENSE_DEFAULT),
+    _fipy_target(DENSE_PAPER),
+    Target("whole 'porefluid run scenarios/dense_water.toml', wall time", 1.5, True,
+           _of("whole", "total_time"), unit=" s"),
+    Target("'porefluid sweep', equal scenes: -j 2 against -j 1", 1.8, False, _of("sweep", "speedup"), unit="x"),
+    Target("time per step against cells: fitted exponent", 1.2, True,
+           lambda one_pass: one_pass["suite"]["fit"].get("step_exponent")),
+)
+
+
+def target_table(passes: list[dict], targets=TARGETS) -> list[dict]:
+    """Each target over the benchmark's passes: its smallest and largest value, and in how many it was met.
+
+    A pass is ``{"suite": measure_suite(...), "whole": whole_run_time(...) or None, "sweep":
+    sweep_speedup(...) or None}``.  Targets no pass measured are left out.
+    """
+    table = []
+    for target in targets:
+        values = [v for v in (target.value(p) for p in passes) if v is not None]
+        if not values:
+            continue
+        floors = [v for v in (target.design_floor(p) for p in passes) if v is not None] if target.design_floor else []
+        table.append({"target": target, "smallest": min(values), "largest": max(values), "n_passes": len(values),
+                      "n_met": sum(target.met(v) for v in values),
+                      "design_floor": (min(floors), max(floors)) if floors else None})
+    return table
+
+
+def machine_description() -> dict:
+    """What the figures were measured on: the processor, its cores, the memory, and the software's versions."""
+    import platform
+    from importlib import metadata
+
+    model = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as info:
+            model = next((line.split(":", 1)[1].strip() for line in info if line.startswith("model name")), model)
+    except OSError:
+        pass
+    try:
+        memory = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (AttributeError, ValueError, OSError):
+        memory = math.nan
+    versions = {}
+    for package in ("porefluid", "fipy", "numpy", "scipy", "qdldl"):
+        try:
+            versions[package] = metadata.version(package)
+        except metadata.PackageNotFoundError:
+            pass
+    return {"processor": model, "cpu_count": os.cpu_count(), "memory_bytes": memory,
+            "python": platform.python_version(), "versions": versions}

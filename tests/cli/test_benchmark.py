@@ -119,3 +119,45 @@ def test_without_a_scenario_the_set_is_printed_side_by_side(monkeypatch, capsys)
     assert printed.count("FiPy eq.solve per step") == 2
     shares = "the run's time is 41% solves, 15% factorisations, 12% closure, 8% geometry, 24% the rest"
     assert printed.count(shares) == 3
+
+
+def test_repeated_passes_end_with_issue_9s_targets_as_a_markdown_table(monkeypatch, capsys):
+    """--repeat N measures the set N times and prints each target's smallest and largest value over the N, the
+    design's floor beside a step's, and how many passes met it; the machine and the software head the table."""
+    steps = iter([2.59, 3.17])
+    calls = []
+
+    def fake_suite(folder, growth_cells=(), extra_sets=(), progress=None, **kwargs):
+        calls.append("suite")
+        dense = row(benchmark.DENSE_DEFAULT, step_over_floor=next(steps), linear_algebra_over_floor=1.3,
+                    essential_work_over_floor=1.9, fipy_step_over_porefluid_step=8.1)
+        return {"rows": [dense], "growth": [], "fit": {"step_exponent": 1.2, "floor_exponent": 1.1},
+                "cpu_count": 2, "load_average": 0.5 + 0.2 * len(calls)}
+
+    monkeypatch.setattr(benchmark, "measure_suite", fake_suite)
+    monkeypatch.setattr(benchmark, "whole_run_time",
+                        lambda path, extra_sets=(): {"total_time": 6.0, "time_loop": 4.9, "outside_loop": 1.1})
+    assert main(["benchmark", "--scenarios", str(SCENARIOS), "--sweep-scenes", "0", "--repeat", "2"]) == 0
+    printed = capsys.readouterr().out
+    assert calls == ["suite", "suite"] and "pass 1 of 2" in printed and "pass 2 of 2" in printed
+    assert "issue 9's targets, 2 passes of 'porefluid benchmark' (" in printed
+    assert "2 cores" in printed and "load average 0.70-0.90" in printed and "porefluid " in printed
+    assert "| figure | measured | at this design's floor | target | met |" in printed
+    assert f"| {benchmark.DENSE_DEFAULT}: step / floor | 2.59-3.17 | 1.90 | <= 1.5 | 0 of 2 |" in printed
+    # FiPy's step (49 ms) over the floor (0.98 ms) over a step at the design's floor (1.9 floors)
+    assert (f"| FiPy's eq.solve per step / porefluid's ({benchmark.DENSE_DEFAULT}) | 8.10x | 26.32x | >= 30x "
+            f"| 0 of 2 |") in printed
+    assert "| whole 'porefluid run scenarios/dense_water.toml', wall time | 6.00 s |  | <= 1.5 s | 0 of 2 |" in printed
+    assert "| time per step against cells: fitted exponent | 1.20 |  | <= 1.2 | 2 of 2 |" in printed
+    assert "sweep" not in printed.split("| figure |")[1]  # not timed: no row
+    # and the shares line gives the same design floor
+    assert "a step's solves and factorisations 1.30 floors, with the closure and the geometry 1.90" in printed
+
+
+def test_a_repeat_count_below_one_is_refused(capsys):
+    import pytest
+
+    with pytest.raises(SystemExit) as stop:
+        main(["benchmark", "--repeat", "0"])
+    assert stop.value.code == 2
+    assert "--repeat: '0' is not a whole number of passes, 1 or more" in capsys.readouterr().err

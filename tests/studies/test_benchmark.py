@@ -79,6 +79,56 @@ def test_the_floor_and_the_ratios_of_the_default_model(measured):
     assert m["n_factorizations"] >= 1 and m["coupling_iterations_per_step"] >= 1
 
 
+def test_the_design_floor_is_the_steps_own_timed_work_in_floors(measured):
+    """The least a step could cost: its solves and factorisations, then with the closure and the geometry, each
+    the run's share of its time times its step in floors, so both below the step and in that order."""
+    _, m = measured
+    shares = m["time_shares"]
+    np.testing.assert_allclose(m["linear_algebra_over_floor"],
+                               (shares["solves"] + shares["factorisations"]) * m["step_over_floor"], rtol=1e-12)
+    np.testing.assert_allclose(m["essential_work_over_floor"], (1.0 - shares["the rest"]) * m["step_over_floor"],
+                               rtol=1e-12)
+    assert 0 < m["linear_algebra_over_floor"] < m["essential_work_over_floor"] < m["step_over_floor"]
+
+
+def one_pass(step=2.9, fipy=8.5, whole=7.0, sweep=1.84, exponent=1.2, design=2.0):
+    """A benchmark pass as target_table reads it (only the figures it reads)."""
+    rows = [{"label": benchmark.DENSE_DEFAULT, "step_over_floor": step, "essential_work_over_floor": design,
+             "fipy_step_over_porefluid_step": fipy},
+            {"label": benchmark.SINKING, "step_over_floor": 8.3, "essential_work_over_floor": 5.6,
+             "deep_step_over_shallow_step": 0.7}]
+    return {"suite": {"rows": rows, "fit": {"step_exponent": exponent} if exponent else {}},
+            "whole": {"total_time": whole} if whole else None, "sweep": {"speedup": sweep} if sweep else None}
+
+
+def test_the_target_table_gives_each_targets_range_and_how_often_it_was_met():
+    passes = [one_pass(), one_pass(step=1.4, fipy=31.0, whole=None, sweep=1.43, exponent=1.25, design=1.3),
+              one_pass(step=3.2, sweep=1.81, exponent=None, design=2.1)]
+    table = {entry["target"].figure: entry for entry in benchmark.target_table(passes)}
+    dense = table[f"{benchmark.DENSE_DEFAULT}: step / floor"]
+    assert (dense["smallest"], dense["largest"], dense["n_met"], dense["n_passes"]) == (1.4, 3.2, 1, 3)
+    assert dense["design_floor"] == (1.3, 2.1)
+    fipy = table[f"FiPy's eq.solve per step / porefluid's ({benchmark.DENSE_DEFAULT})"]
+    assert (fipy["n_met"], fipy["n_passes"]) == (1, 3)  # at least 30x: met by 31 only
+    # the whole run and the fit, measured in two passes of three, are judged on those two
+    whole = table["whole 'porefluid run scenarios/dense_water.toml', wall time"]
+    assert (whole["smallest"], whole["largest"], whole["n_met"], whole["n_passes"]) == (7.0, 7.0, 0, 2)
+    sweep = table["'porefluid sweep', equal scenes: -j 2 against -j 1"]
+    assert (sweep["smallest"], sweep["largest"], sweep["n_met"]) == (1.43, 1.84, 2)  # 1.8 is met by 1.81 and 1.84
+    fit = table["time per step against cells: fitted exponent"]
+    assert (fit["n_met"], fit["n_passes"]) == (1, 2)  # cells^1.2 at most: 1.2 is, 1.25 is not
+    deep = table[f"{benchmark.SINKING}: a step deeper than D/2 / one above"]
+    assert deep["design_floor"] is None and deep["n_met"] == 3
+    # the scenes no pass ran have no row
+    assert f"{benchmark.DENSE_PAPER}: step / floor" not in table and len(table) == 7
+
+
+def test_the_machine_is_described_with_the_software_that_ran():
+    machine = benchmark.machine_description()
+    assert machine["cpu_count"] >= 1 and machine["processor"] and machine["memory_bytes"] > 2 ** 20
+    assert {"porefluid", "fipy", "numpy", "scipy"} <= set(machine["versions"])
+
+
 def test_the_growth_exponent_of_a_power_law():
     cells = [1000, 4000, 16000]
     assert benchmark.growth_exponent(cells, [2e-3 * (c / 1000) ** 1.3 for c in cells]) == pytest.approx(1.3, rel=1e-12)
