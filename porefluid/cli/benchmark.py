@@ -45,6 +45,11 @@ def _positive_count(text: str) -> int:
 def _cmd_benchmark(args) -> int:
     if args.scenario is None:
         return _suite(args)
+    if args.repeat > 1:
+        from .common import UsageError
+
+        raise UsageError(f"--repeat: {args.repeat} passes are for the set (no scenario); one scene's report "
+                         "is one pass, allowed --repeat 1")
     from ..scenario.loading import load_scenario
     from ..studies.benchmark import measure
 

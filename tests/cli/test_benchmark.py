@@ -154,10 +154,13 @@ def test_repeated_passes_end_with_issue_9s_targets_as_a_markdown_table(monkeypat
     assert "a step's solves and factorisations 1.30 floors, with the closure and the geometry 1.90" in printed
 
 
-def test_a_repeat_count_below_one_is_refused(capsys):
+def test_a_repeat_count_below_one_or_beside_one_scene_is_refused(capsys):
     import pytest
 
     with pytest.raises(SystemExit) as stop:
         main(["benchmark", "--repeat", "0"])
     assert stop.value.code == 2
     assert "--repeat: '0' is not a whole number of passes, 1 or more" in capsys.readouterr().err
+    # one scene's report is one pass: more is refused before anything runs
+    assert main(["benchmark", str(SCENARIOS / "dense_water.toml"), "--repeat", "2"]) == 2
+    assert "--repeat: 2 passes are for the set (no scenario)" in capsys.readouterr().err
