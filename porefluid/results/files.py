@@ -51,10 +51,12 @@ with an HDF5 user block (:data:`USER_BLOCK_SIZE` bytes that HDF5 skips) holding
 the SHA-256 of all its other bytes, checked first, without HDF5: HDF5 itself
 can hang on a damaged file.  The content digest is computed after
 everything else (the dimension scales and ``/scenario`` groups included), so
-it covers the final content.  Files without the two attributes: a sweep runs
-their scene again, whatever their version; the readers still read a format
-version 1 file of porefluid 0.2.0, which predates them (the rule is stated
-above :func:`verify_result`).
+it covers the final content; it is recomputed on reading only where the bytes
+have no digest (a file whose user block another tool's rewrite lost): a match
+of the bytes' digest is already a match of every byte written.  Files without
+the two attributes: a sweep runs their scene again, whatever their version; the
+readers still read a format version 1 file of porefluid 0.2.0, which predates
+them (the rule is stated above :func:`verify_result`).
 
 The HDF5 file is built in memory and reaches the disk through ordinary
 Python writes (:func:`_hdf5_image`): HDF5 that meets a full disk half-way
@@ -876,7 +878,8 @@ def verify_result(path: str | Path, allow_unsealed_version_1: bool = False) -> i
     format attribute and a format version this code reads
     (:data:`READABLE_VERSIONS`), the completion marker written last by
     :func:`_seal`, and the stored digest equal to the one of the content read
-    back.  Any error HDF5 raises while reading a damaged file is reported as
+    back (recomputed only where the file has no digest of its bytes, which
+    covers the content too).  Any error HDF5 raises while reading a damaged file is reported as
     corruption.  ``allow_unsealed_version_1``: a format version 1 file with
     neither the marker nor the digest passes (what the readers accept, see the
     rule above).  Returns the file's format version.
@@ -892,7 +895,7 @@ def verify_result(path: str | Path, allow_unsealed_version_1: bool = False) -> i
         raise ResultFileError(path, "is not a regular file")
     # The bytes first (without HDF5, which can hang on a damaged file), when the file has their
     # digest: every file of this format does; version 1 files and foreign ones do not.
-    _check_file_digest(path)
+    bytes_verified = _check_file_digest(path)
     try:
         f = h5py.File(path, "r")
     except OSError as exc:
@@ -913,6 +916,12 @@ def verify_result(path: str | Path, allow_unsealed_version_1: bool = False) -> i
             if f.attrs.get(COMPLETE_ATTRIBUTE) != 1 or DIGEST_ATTRIBUTE not in f.attrs:
                 raise ResultFileError(path, "is incomplete: it has no completion marker (its writing was interrupted, "
                                             "or porefluid <= 0.2 wrote it); run its scene again")
+            if bytes_verified:
+                # Every byte is the one written, and the content digest was computed from that content as
+                # the last thing before the bytes were taken: recomputing it cannot fail, and reading every
+                # attribute and dataset back for it cost 88 of the 92 ms that verifying dense_water's 1.6 MB
+                # result took (4.2 ms without it; scratch timing, best of 30, 2026-12-24).
+                return version
             stored = f.attrs[DIGEST_ATTRIBUTE]
             stored = stored.decode() if isinstance(stored, bytes) else str(stored)
             if _content_digest(f) != stored:

@@ -838,7 +838,7 @@ def _row_of(scene: SweepScene, outcome: SceneOutcome | None) -> dict:
     if os.path.lexists(scene.result_path):
         try:
             # The sweeps' rule (strict verify_result): an unsealed version 1 file is no result of the
-            # sweep, as its scene was run again.  (Verified once: a file's digests cost 0.1 s at D/96.)
+            # sweep, as its scene was run again.  (Verified once: 4 ms of a D/96 file's 40 ms read.)
             stored = read_result(scene.result_path, strict=True)
         except ResultFileError as exc:  # a damaged file is a row of the table, never a crash of it
             problem = f"result file {exc.problem}"

@@ -140,6 +140,27 @@ def test_the_digest_covers_the_netcdf_layout(result_file, change, monkeypatch):
         verify_result(result_file)
 
 
+def test_the_content_digest_is_recomputed_only_where_the_bytes_have_no_digest(result_file, monkeypatch):
+    """A match of the bytes' SHA-256 is a match of every byte written, the content digest's attribute included:
+    the content is not read back for it (88 of the 92 ms of verifying a D/96 file).  A file whose user block lost the bytes'
+    digest (HDF5 ignores the block, so it still opens) is judged on its content digest, which then must match
+    what was written and catch a change."""
+    calls = []
+    content_digest = files._content_digest
+    monkeypatch.setattr(files, "_content_digest", lambda f: calls.append(f.filename) or content_digest(f))
+    verify_result(result_file)
+    assert calls == []
+    data = bytearray(result_file.read_bytes())
+    data[:len(files.FILE_DIGEST_TAG)] = bytes(len(files.FILE_DIGEST_TAG))  # the tag gone: no bytes' digest
+    result_file.write_bytes(bytes(data))
+    verify_result(result_file)
+    assert len(calls) == 1
+    with h5py.File(result_file, "r+") as f:
+        f["summary/max_penetration"][()] = 1.0
+    with pytest.raises(ResultFileError, match="content does not match its stored digest$"):
+        verify_result(result_file)
+
+
 # --------------------------------------------------------------------------- kill during the write
 WRITER = textwrap.dedent("""
     import sys, time
