@@ -83,6 +83,12 @@ MAX_ACTIVE_SET_PASSES = 12
 DEGENERATE_BAND = 10.0
 #: The modes whose factors leave the closure out (its feedback is left to the chord iteration and the mixing).
 CHORD_MODES = ("lattice", "contact")
+#: The local time error of a BDF2 step as a share of the distance from its quadratic predictor to its solution
+#: (Milne's device): the local error is (2/9) dt^3 y''' and the predictor's, through three values, dt^3 y'''
+#: (equal steps, non-stiff), so the distance is 11/9 and the local error 2/11 of it.  The speed's predictor
+#: (through two values and a slope, dt^3 y'''/3) gives 2/5; the smaller of the two is taken for both, and a
+#: stiff component's local error is smaller still.
+MILNE_SHARE = 2.0 / 11.0
 
 
 class SimulationError(RuntimeError):
@@ -636,8 +642,13 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
             return previous_fields[key].copy()
 
         fields = []
+        # Whether every field starts from its quadratic extrapolation in time, whose distance to the step's
+        # solution measures the step's local time error (a neighbour's or the last pressure's does not).
+        predicted = mode in CHORD_MODES and start is None and pinned is None and speed_predicted
         for member in ops.members:
             if member in previous_fields:
+                predicted = predicted and member in older_fields and member in oldest_fields and bool(
+                    memory.last_step and memory.older_step)
                 fields.append(extrapolated(member))
             elif previous_fields and member is not None and member[0] == "lattice":
                 # A lattice position new to the iteration: its nearest neighbour's last field (moving that
@@ -645,8 +656,10 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
                 nearest = min(previous_fields, key=lambda m: abs(m[1] - member[1]) if m and m[0] == "lattice"
                               else math.inf)
                 fields.append(previous_fields[nearest].copy())
+                predicted = False
             else:
                 fields.append(history.pressure.copy())
+                predicted = False
         u = u_start
         if start is not None:
             u, fields = start[0], [start[1].copy() for _ in ops.members]
@@ -729,6 +742,19 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
             return geometry.cover.axial[-1] if problem.cut is None else None
 
         state = evaluate(u, fields)
+        # The lattice's chord iteration: full steps, alike in every cell (the undrained form's per-cell Newton
+        # is not one).
+        lattice_chord = mode in CHORD_MODES and form != "undrained"
+        # What the iteration may leave: the tolerances, or a share of the step's local time error where that
+        # is larger (the Newton test of CVODE and RADAU5 is set by the error test's tolerance the same way).
+        # The local error is estimated from the predictors' distances: |U - U_start| for the speed and the
+        # first correction for the fields (1 - theta of their whole distance, theta the contraction).  A
+        # converged step is then within a share of its own time error of the exact step, at every time step:
+        # a study of the time step converges at its own order (measured in the README).  Only where the
+        # iteration's changes measure its error: the lattice's chord iteration (the undrained form's per-cell
+        # Newton converges unevenly, and the stiff modes' line search shortens its changes).
+        time_error_share = MILNE_SHARE * num.iteration_error_share if predicted and lattice_chord else 0.0
+        limit_u, limit_fields, field_distance = tolerance_u, num.closure_tolerance, 0.0
         response, previous_correction, previous_step_u, refreshes = None, math.inf, math.inf, 0
         previous_length = 1.0
         def response_key():
@@ -745,9 +771,6 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
             response = memory.response
         mixer = AndersonMixer(ANDERSON_DEPTH)
         carries_closure = (closure or pin is not None) and mode not in CHORD_MODES
-        # The lattice's chord iteration: full steps, alike in every cell (the undrained form's per-cell Newton
-        # is not one).
-        lattice_chord = mode in CHORD_MODES and form != "undrained"
 
         def finished():
             # (a converged lattice iteration leaves its last state unevaluated: only its bed is read)
@@ -857,21 +880,26 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
                          mode, iteration, correction, step_u, length,
                          norm_of(state) if state is not None and logger.isEnabledFor(logging.DEBUG) else math.nan)
             change_u = abs(length * step_u)
+            if time_error_share:
+                if iteration == 1:
+                    field_distance = correction
+                limit_u = max(tolerance_u, time_error_share * abs(u - u_start))
+                limit_fields = max(num.closure_tolerance, time_error_share * field_distance)
             if lattice_chord and iteration == 2:
                 # How much the second correction leaves of the first: the contraction a first-iteration stop
                 # of the next steps is judged on.
                 memory.contraction = (change_u / previous_step_u if previous_step_u > 0.0 else 0.0,
                                       correction / previous_correction if previous_correction > 0.0 else 0.0)
                 memory.first_iteration_stops = 0
-            if change_u <= tolerance_u and (not closure or correction <= num.closure_tolerance):
+            if change_u <= limit_u and (not closure or correction <= limit_fields):
                 return finished()
             # (the lattice takes full steps: no line search there)
             chord = lattice_chord or (form != "undrained" and length == 1.0 and previous_length == 1.0)
             if (iteration == 1 and lattice_chord and memory.contraction is not None
                     and ops.members == memory.members and memory.first_iteration_stops < FIRST_ITERATION_STOPS
-                    and first_iteration_error(change_u, memory.contraction[0]) <= tolerance_u
+                    and first_iteration_error(change_u, memory.contraction[0]) <= limit_u
                     and (not closure
-                         or first_iteration_error(correction, memory.contraction[1]) <= num.closure_tolerance)):
+                         or first_iteration_error(correction, memory.contraction[1]) <= limit_fields)):
                 # The error left after one correction, from the contraction the last measured step had (the
                 # first iteration's stopping test of Radau IIA codes; Hairer & Wanner, Solving ODEs II, IV.8):
                 # where the closure's feedback is weak (a gas at low pressure: the second correction is 1e-6
@@ -881,8 +909,8 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
                 memory.first_iteration_stops += 1
                 return finished()
             if (iteration > 1 and chord
-                    and remaining_error(change_u, previous_step_u) <= tolerance_u
-                    and (not closure or remaining_error(correction, previous_correction) <= num.closure_tolerance)):
+                    and remaining_error(change_u, previous_step_u) <= limit_u
+                    and (not closure or remaining_error(correction, previous_correction) <= limit_fields)):
                 # Contracting fast: the error left is below the tolerance already (one solve saved).  Only
                 # where the changes measure the contraction: the lattice's chord iteration, and a stiff
                 # step whose last two steps were full.  A backtracked step's change is small because it was
@@ -921,6 +949,8 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
     # whose error is O(dt^3) where the explicit one's is O(dt^2).
     u_explicit = speed + dt * acceleration_now if coupled else scene.impact_speed
     u_start = u_explicit
+    # (the explicit predictor of a first step is a first-order one: its distance is not the local error)
+    speed_predicted = not coupled or (previous is not None and memory.last_step > 0.0)
     if coupled and previous is not None and memory.last_step > 0.0:
         h1 = memory.last_step
         u_start += dt * dt * (previous[1] - speed + acceleration_now * h1) / (h1 * h1)

@@ -103,6 +103,7 @@ class ResolvedNumerics:
     pressure_model_reason: str    # why (the user's choice, or the 'auto' rule and C)
     linear_solver: str            # the direct solver that runs: superlu or qdldl
     coupling_tolerance: float
+    iteration_error_share: float  # of the step's local time error, the iteration may leave
     max_coupling_iterations: int
     max_steps: int
     stop_speed: float             # m/s; 0 disables the stop rule
@@ -251,7 +252,7 @@ def resolve(scenario: Scenario) -> Scene:
         initial_time_step_fraction=num.initial_time_step_fraction, ramp_fraction=num.ramp_fraction,
         time_order=num.time_order, end_time=end_time,
         pressure_model=pressure_form, pressure_model_reason=reason, linear_solver=_linear_solver(scenario),
-        coupling_tolerance=num.coupling_tolerance, max_coupling_iterations=num.max_coupling_iterations,
-        max_steps=num.max_steps,
+        coupling_tolerance=num.coupling_tolerance, iteration_error_share=num.iteration_error_share,
+        max_coupling_iterations=num.max_coupling_iterations, max_steps=num.max_steps,
         stop_speed=scenario.output.stop_speed_fraction * imp.speed if coupled else 0.0)
     return Scene(scenario=scenario, model=model, medium=medium, numbers=numbers, numerics=numerics)

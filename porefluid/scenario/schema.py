@@ -243,7 +243,8 @@ SCHEMA: dict[str, dict[str, Key]] = {
                               doc="moving sphere: the operator is factorised for positions on a lattice of this "
                                   "many core cells and interpolated linearly between neighbouring positions"),
         "closure_tolerance": Key(float, 1e-7, "", 1e-15, 1e-3,
-                                 doc="relative tolerance of the pore pressure in the dilatancy closure's iterations"),
+                                 doc="relative tolerance of the pore pressure in the dilatancy closure's iterations "
+                                     "(or iteration_error_share of the step's time error, where that is larger)"),
         "max_closure_iterations": Key(int, 60, "", 1, 10000, doc="iterations of the dilatancy closure per solve"),
         "time_step": Key(float, OPTIONAL, "s", 1e-12, 10.0,
                          doc="largest time step (default: the scene's time scale / 200, see porefluid.scenario.resolve)"),
@@ -264,7 +265,13 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "linear_solver": Key(str, "auto", choices=("auto", "superlu", "qdldl"),
                              doc="direct solver of the pressure operator: superlu (scipy); qdldl (an L D L^T, "
                                  "pip install 'porefluid[fast]'); auto: qdldl when it is installed, else superlu"),
-        "coupling_tolerance": Key(float, 1e-10, "", 1e-15, 1e-3, doc="relative tolerance on the sphere speed in the implicit coupling"),
+        "coupling_tolerance": Key(float, 1e-10, "", 1e-15, 1e-3,
+                                  doc="relative tolerance on the sphere speed in the implicit coupling (or "
+                                      "iteration_error_share of the step's time error, where that is larger)"),
+        "iteration_error_share": Key(float, 0.1, "", 0.0, 1.0,
+                                     doc="the iteration also stops once the error it leaves is below this share of "
+                                         "the step's local time error (estimated from the predictor's distance, "
+                                         "Milne's device); 0: closure_tolerance and coupling_tolerance alone"),
         "max_coupling_iterations": Key(int, 30, "", 2, 1000, doc="iterations of the implicit sphere-pressure coupling per step"),
         "max_steps": Key(int, 200000, "", 1, 10**8, doc="hard cap on the number of steps"),
     },

@@ -58,10 +58,13 @@ def test_the_remaining_error_of_a_geometric_iteration_is_exact():
 
 @pytest.fixture(scope="module")
 def dense_runs():
-    default = run("dense_water.toml", DENSE)
+    # With the tolerances alone: the estimate's saving at the tolerances' error (the default's share of the time
+    # error stops both runs far above the tolerances, each at its own).
+    alone = DENSE + ["numerics.iteration_error_share=0"]
+    default = run("dense_water.toml", alone)
     with pytest.MonkeyPatch.context() as patch:
         patch.setattr(cs, "ESTIMATE_CONTRACTION", 0.0)  # the last change itself below the tolerance, as before
-        plain = run("dense_water.toml", DENSE)
+        plain = run("dense_water.toml", alone)
     return default, plain
 
 
@@ -86,8 +89,45 @@ def test_the_first_iteration_stop_saves_iterations_at_the_same_result():
     assert_cheaper_at_the_same_result(default, twice, 0.98)
 
 
+#: dense_water at D/48 for 2 ms (the sphere stops near 2.8 ms): the iteration's error against the time step's.
+TIME_ERROR_SCENE = QUIET + ["numerics.cell_size=0.000525", "output.end_time=0.002"]
+#: The same iteration converged far below both (tolerances alone).
+CONVERGED = ["numerics.iteration_error_share=0", "numerics.closure_tolerance=1e-10",
+             "numerics.coupling_tolerance=1e-13"]
+
+
+def test_the_iteration_leaves_a_tenth_of_the_time_error_in_fewer_iterations():
+    """numerics.iteration_error_share (0.1): a step stops once the error it leaves is below a tenth of its own
+    local time error, estimated from the predictors' distances (Milne's device).  Its trajectory is then within
+    a tenth of the time error of the converged one, where the tolerances alone take more iterations."""
+    shared = run("dense_water.toml", TIME_ERROR_SCENE)
+    converged = run("dense_water.toml", TIME_ERROR_SCENE + CONVERGED)
+    alone = run("dense_water.toml", TIME_ERROR_SCENE + ["numerics.iteration_error_share=0"])
+    dt = converged.diagnostics["max_time_step"]
+    half = run("dense_water.toml", TIME_ERROR_SCENE + CONVERGED + [f"numerics.time_step={dt / 2!r}"])
+    time = converged.trajectory["time"]
+
+    def on_time(result, key):
+        return np.interp(time, result.trajectory["time"], result.trajectory[key])
+
+    for key in ("velocity", "penetration"):
+        exact = converged.trajectory[key]
+        # BDF2: the error at dt is 4/3 of the difference to dt/2.
+        time_error = 4.0 / 3.0 * np.max(np.abs(on_time(half, key) - exact))
+        iteration_error = np.max(np.abs(on_time(shared, key) - exact))
+        assert 0.0 < iteration_error < 0.1 * time_error, key
+    # Measured: 4e-4 of the time error in the speed and 2e-4 in the penetration (2e-2 in the contact pressure, not
+    # asserted: its kinks at the cell faces make its time error uneven); 1.45 iterations a step against 1.92 with
+    # the tolerances alone, 2.66 solves against 3.49.
+    assert shared.diagnostics["n_steps"] == alone.diagnostics["n_steps"]
+    assert shared.diagnostics["coupling_evaluations"] < 0.85 * alone.diagnostics["coupling_evaluations"]
+    assert shared.diagnostics["n_triangular_solves"] < 0.85 * alone.diagnostics["n_triangular_solves"]
+
+
 #: dense_water at D/48 for 1 ms, with tolerances below what its arithmetic resolves (corrections stall at ~1e-12).
-BELOW_ROUND_OFF = ["numerics.closure_tolerance=1e-14", "numerics.coupling_tolerance=1e-15"]
+#: (with the tolerances alone: a share of the time error would stop most steps first)
+BELOW_ROUND_OFF = ["numerics.closure_tolerance=1e-14", "numerics.coupling_tolerance=1e-15",
+                   "numerics.iteration_error_share=0"]
 ROUND_OFF_SCENE = QUIET + ["numerics.cell_size=0.000525", "output.end_time=0.001"]
 
 
