@@ -84,8 +84,8 @@ def test_the_first_iteration_stop_saves_iterations_at_the_same_result():
     with pytest.MonkeyPatch.context() as patch:
         patch.setattr(cs, "FIRST_ITERATION_STOPS", 0)  # every step iterates at least twice, as before
         twice = run("dense_water.toml", DENSE)
-    # Measured at this D/32: 1 353 iterations against 1 413, 2 408 solves against 2 528 (at D/96, 1.95
-    # iterations a step against 2.25: `porefluid benchmark`); the summaries 4e-9 apart.
+    # Measured at this D/32 (with the default share of the time error): 925 iterations against 1 153, 1 437
+    # solves against 1 893 (with the tolerances alone, 1 353 against 1 413); the summaries 1e-8 apart.
     assert_cheaper_at_the_same_result(default, twice, 0.98)
 
 
