@@ -150,13 +150,15 @@ def _print_targets(passes, started, finished, machine) -> None:
     print()
     print("| figure | measured | at this design's floor | target | met |")
     print("|---|---|---|---|---|")
+    def span_of(low: float, high: float, unit: str) -> str:
+        low, high = f"{low:.2f}", f"{high:.2f}"
+        return (low if low == high else f"{low}-{high}") + unit
+
     for entry in target_table(passes):
         target = entry["target"]
-        low, high = (f"{entry[key]:.2f}" for key in ("smallest", "largest"))
-        measured = (low if low == high else f"{low}-{high}") + target.unit
+        measured = span_of(entry["smallest"], entry["largest"], target.unit)
         floor = entry["design_floor"]
-        floor_text = "" if floor is None else (f"{floor[0]:.2f}" if f"{floor[0]:.2f}" == f"{floor[1]:.2f}"
-                                                else f"{floor[0]:.2f}-{floor[1]:.2f}") + target.unit
+        floor_text = "" if floor is None else span_of(*floor, target.unit)
         sign = "<=" if target.at_most else ">="
         print(f"| {target.figure} | {measured} | {floor_text} | {sign} {target.bound:g}{target.unit} "
               f"| {entry['n_met']} of {entry['n_passes']} |")
@@ -197,7 +199,7 @@ def _suite_pass(args) -> dict:
     first = suite["rows"][0]
     print(f"  fastest solve installed: {first['fastest_solver']} ({first['fastest_floor'] * ms:.3f} ms on the first "
           f"scene, {first['fastest_floor'] / first['floor']:.2f} floors)")
-    print(f"  floors timed between the run's steps, as the run's own solves; in a hot loop of their own they take "
+    print("  floors timed between the run's steps, as the run's own solves; in a hot loop of their own they take "
           + ", ".join(f"{r['hot_floor'] / r['floor']:.2f}" for r in suite["rows"]) + " of that")
     for r in suite["rows"]:
         if r["deep_steps"]:

@@ -624,10 +624,14 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
                 if len(past) == 1:
                     fields_of[ops.members[0]] = fields_of[past[0]]
 
+        def quadratic(key) -> bool:
+            """Whether operator ``key``'s field starts from the quadratic through its last three."""
+            return (mode in CHORD_MODES and key in older_fields and key in oldest_fields
+                    and bool(memory.last_step and memory.older_step))
+
         def extrapolated(key):
             """The field of operator ``key`` extrapolated in time through its last three, two or one fields."""
-            if (mode in CHORD_MODES and key in older_fields and key in oldest_fields
-                    and memory.last_step and memory.older_step):
+            if quadratic(key):
                 # Quadratic (Lagrange through the last three fields): the field moves smoothly while the
                 # sphere stays in the lattice interval, and a closer start is an iteration less.
                 h1, h2 = memory.last_step, memory.older_step
@@ -644,11 +648,10 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
         fields = []
         # Whether every field starts from its quadratic extrapolation in time, whose distance to the step's
         # solution measures the step's local time error (a neighbour's or the last pressure's does not).
-        predicted = mode in CHORD_MODES and start is None and pinned is None and speed_predicted
+        predicted = start is None and pinned is None and speed_predicted
         for member in ops.members:
             if member in previous_fields:
-                predicted = predicted and member in older_fields and member in oldest_fields and bool(
-                    memory.last_step and memory.older_step)
+                predicted = predicted and quadratic(member)
                 fields.append(extrapolated(member))
             elif previous_fields and member is not None and member[0] == "lattice":
                 # A lattice position new to the iteration: its nearest neighbour's last field (moving that

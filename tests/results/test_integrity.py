@@ -142,9 +142,9 @@ def test_the_digest_covers_the_netcdf_layout(result_file, change, monkeypatch):
 
 def test_the_content_digest_is_recomputed_only_where_the_bytes_have_no_digest(result_file, monkeypatch):
     """A match of the bytes' SHA-256 is a match of every byte written, the content digest's attribute included:
-    the content is not read back for it (88 of the 92 ms of verifying a D/96 file).  A file whose user block lost the bytes'
-    digest (HDF5 ignores the block, so it still opens) is judged on its content digest, which then must match
-    what was written and catch a change."""
+    the content is not read back for it (most of the time of verifying a D/96 file).  A file whose user block
+    lost the bytes' digest (HDF5 ignores the block, so it still opens) is judged on its content digest, which
+    then must match what was written and catch a change."""
     calls = []
     content_digest = files._content_digest
     monkeypatch.setattr(files, "_content_digest", lambda f: calls.append(f.filename) or content_digest(f))
