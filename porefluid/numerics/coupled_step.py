@@ -476,16 +476,22 @@ class AndersonMixer:
         self.depth = depth
         self.last_image: np.ndarray | None = None
         self.last_update: np.ndarray | None = None
+        self._first: tuple | None = None
         self.image_differences: list[np.ndarray] = []
         self.update_differences: list[np.ndarray] = []
         self.gram = np.zeros((0, 0))
 
     def mix(self, u: float, fields, corrections, step_u: float):
+        if self.last_image is None:
+            # The first iterate is only kept (as its arrays: most lattice steps stop after it, unmixed).
+            if self._first is None:
+                self._first = u, list(fields), list(corrections)
+                return u, fields
+            first_u, first_fields, first_corrections = self._first
+            self.last_image = np.concatenate([*first_fields, [first_u]])
+            self.last_update = np.concatenate([*first_corrections, [0.0]])
         image = np.concatenate([*fields, [u]])               # G(x_k)
         update = np.concatenate([*corrections, [0.0]])        # g_k (the speed's is in the fields' response)
-        if self.last_image is None:
-            self.last_image, self.last_update = image, update
-            return u, fields
         self.image_differences.append(image - self.last_image)
         difference = update - self.last_update
         self.update_differences.append(difference)
