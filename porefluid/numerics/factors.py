@@ -98,8 +98,9 @@ def woodbury_coupling(responses_on_cells: np.ndarray, difference: np.ndarray) ->
     For B + U C U^T, with U the identity's columns on m cells S, C the m x m change there and Z = B^{-1} U
     (``responses_on_cells`` = Z_S^T = (U^T Z)^T, the responses' values on S, shape (m, m)), the Woodbury
     identity in the form that does not invert C: (B + U C U^T)^{-1} b = y - Z (I + C Z_S)^{-1} C y_S with
-    y = B^{-1} b.  Both operators use it: the paper's disc (C the closed surface conductances, diagonal) and
-    the cut operator's first contact (:class:`porefluid.numerics.cut_operator.LowRankFactor`).
+    y = B^{-1} b.  The cut operator's first contact keeps it with its factor
+    (:class:`porefluid.numerics.cut_operator.LowRankFactor`); the paper's disc, whose contact changes every
+    step, solves the same small system for its right-hand side instead (``DarcyOperator.solve``).
     """
     return np.linalg.solve(np.eye(len(difference)) + difference @ responses_on_cells.T, difference)
 

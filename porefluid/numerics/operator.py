@@ -22,7 +22,7 @@ from collections import Counter, OrderedDict
 import numpy as np
 import scipy.sparse as sparse
 
-from .factors import Factor, LDLFactor, check_linear_solver, factorize_spd, woodbury_coupling
+from .factors import Factor, LDLFactor, check_linear_solver, factorize_spd
 from .grid import AxisymmetricGrid, fipy
 
 logger = logging.getLogger(__name__)
@@ -176,12 +176,16 @@ class DarcyOperator:
         if count:
             if np.any(closed_fraction[:count] <= 0.0):
                 raise ValueError("the closed surface cells must be a prefix from the axis")
-            # The contact closes part of each covered face: the diagonal falls by that conductance there.
+            # The contact closes part of each covered face: the diagonal falls by that conductance there, a
+            # change C = diag(-reduction) on the surface cells S.  Woodbury: x = y - Z (I + C Z_S)^{-1} C y_S,
+            # its small system solved for the right-hand side C y_S alone, not for C's columns (the contact
+            # changes every step, so (I + C Z_S)^{-1} C served one solve).
             reduction = closed_fraction[:count] * self.top_conductance[:count]
-            responses = self._columns_for(storage_weight, lu, count)  # (count, n_cells)
+            responses = self._columns_for(storage_weight, lu, count)  # Z^T, (count, n_cells)
             rows = self.top_cells[:count]
-            coupling = woodbury_coupling(responses[:, rows], np.diag(-reduction))
-            solution = solution - responses.T @ (coupling @ solution[rows])
+            small = np.eye(count) - reduction[:, None] * responses[:, rows].T
+            scaled = -(reduction[:, None] if solution.ndim > 1 else reduction) * solution[rows]
+            solution = solution - responses.T @ np.linalg.solve(small, scaled)
         self.solve_time += time.perf_counter() - start
         return solution
 
