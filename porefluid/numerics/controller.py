@@ -89,9 +89,10 @@ def stop_crossing(old_time: float, old_speed: float, speed: float, dt: float, st
 def ramp_factorizations(operator) -> int:
     """Factorisations at any storage weight c1/dt but the run's smallest: those of the start-up ramp.
 
-    A factor is of c1/dt M + K, so each step size of the ramp (and BDF2's c1 on the step after each change of
-    size) needs its own, where the run's longest steps, taken at one size, share one weight (one factor per
-    lattice position).  A step retried shorter also counts here.
+    A factor is of c1/dt M + K, so each step size of the ramp needs its own (at BDF2's constant-step c1, the
+    step after each change of size included, and backward Euler's on the first step), where the run's longest
+    steps, taken at one size, share one weight (one factor per lattice position).  A step retried shorter also
+    counts here.
     """
     weights = getattr(operator, "factorization_weights", None)
     return sum(weights.values()) - weights[min(weights)] if weights else 0

@@ -83,6 +83,11 @@ MAX_ACTIVE_SET_PASSES = 12
 DEGENERATE_BAND = 10.0
 #: The modes whose factors leave the closure out (its feedback is left to the chord iteration and the mixing).
 CHORD_MODES = ("lattice", "contact")
+#: BDF2's c1 at a constant step (bdf_coefficients with a step ratio of 1), the factors' storage weight times dt.
+CONSTANT_STEP_C1 = 1.5
+#: Whether the lattice's factors on the step after a change of step size are the constant step's (one set of
+#: factors a step size), the step's own c1 left to the residual.
+SHARED_STEP_FACTORS = True
 #: The local time error of a BDF2 step as a share of the distance from its quadratic predictor to its solution
 #: (Milne's device): the local error is (2/9) dt^3 y''' and the predictor's, through three values, dt^3 y'''
 #: (equal steps, non-stiff), so the distance is 11/9 and the local error 2/11 of it.  The speed's predictor
@@ -388,8 +393,10 @@ class Operators:
     """
 
     def __init__(self, problem: DiscreteProblem, penetration: float, weight: float, form: str,
-                 memory: SolverMemory, mode: str):
+                 memory: SolverMemory, mode: str, factor_weight: float | None = None):
         self.problem, self.form, self.weight, self.memory, self.mode = problem, form, weight, memory, mode
+        #: The storage weight of the factors the corrections are solved with (the operator's own by default).
+        self.factor_weight = weight if factor_weight is None else factor_weight
         cut = problem.cut
         if cut is None:
             self.members = (None,)
@@ -441,12 +448,12 @@ class Operators:
         cut = self.problem.cut
         if cut is not None:
             carries = self.mode not in CHORD_MODES
-            if carries and not cut.has_factor(member, self.weight, self.memory.closure_tag):
+            if carries and not cut.has_factor(member, self.factor_weight, self.memory.closure_tag):
                 self.memory.refreshes += 1
             extra = self.memory.closure_diagonal if carries else None
-            lu = cut.factor(member, self.weight, extra, self.memory.closure_tag if carries else 0)
+            lu = cut.factor(member, self.factor_weight, extra, self.memory.closure_tag if carries else 0)
             return cut.solve(lu, rhs)
-        return self.problem.disc.solve(rhs, self.weight, closed)
+        return self.problem.disc.solve(rhs, self.factor_weight, closed)
 
     def correct(self, residuals, closed, stiffness):
         """Chord corrections of the members' fields for residuals (each (n,) or (n, m))."""
@@ -575,6 +582,12 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
     coupled = scene.coupled
     form = num.pressure_model
     weight = 0.0 if form == "quasi_static" else c1 / dt
+    # The lattice's factors' storage weight: BDF2's at a constant step, also on the step after a change of step
+    # (c1 = 5/3 after the ladder doubles, against 3/2), so that each step of the ladder needs one set of factors,
+    # not two.  The residual keeps the step's own c1: the chord iteration converges to the same step, contracting
+    # by at most (5/3 - 3/2) / (5/3) = 0.1 an iteration (where the storage dominates the flux; in a liquid, by
+    # about C times that).  (The stiff modes make their factors at every step anyway: the step's own c1.)
+    chord_factor_weight = CONSTANT_STEP_C1 / dt if SHARED_STEP_FACTORS and weight and c3 else weight
     closure = problem.pressure_dependent_source
     cut_in_use = problem.cut is not None and form != "undrained"
     mode = "lattice"
@@ -608,13 +621,16 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
         vapour_before = np.where(uncovered, vapour_before, 0.0)
     vapour_source = 0.0 if vapour_before is None else -vapour_before / dt
 
-    def attempt(mode: str, pinned: np.ndarray | None = None, start: tuple | None = None):
+    def attempt(mode: str, pinned: np.ndarray | None = None, start: tuple | None = None,
+                own_factors: bool = False):
         """The chord--Newton iteration with the operators of one mode; None if the lattice is too soft.
 
         ``pinned``: the cells held at the cavitation bound (their rows pinned in the factor, their residual
-        left to the vapour volume); ``start``: (U, field) to start from (the last active-set pass).
+        left to the vapour volume); ``start``: (U, field) to start from (the last active-set pass);
+        ``own_factors``: factors at the step's own c1 (not the constant step's).
         """
-        ops = Operators(problem, (pen_old + dt * u_explicit) / c1, weight, form, memory, mode)
+        factor_weight = chord_factor_weight if mode in CHORD_MODES and not own_factors else weight
+        ops = Operators(problem, (pen_old + dt * u_explicit) / c1, weight, form, memory, mode, factor_weight)
         # Warm start: a member's own last field where it was in use, else its nearest neighbour's
         # (the lattice moved on by one position), else the last pressure.
         previous_fields = dict(zip(memory.members, memory.fields))
@@ -761,6 +777,12 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
         # The lattice's chord iteration: full steps, alike in every cell (the undrained form's per-cell Newton
         # is not one).
         lattice_chord = mode in CHORD_MODES and form != "undrained"
+        # (a step whose factors are of another c1 contracts by their difference: its contraction is not the
+        # next steps', and an earlier step's is not its own)
+        exact_factors = factor_weight == weight
+        # Whether the fields' corrections are judged: with the closure, or with factors of another c1; a linear
+        # source with its own factors is solved by the first correction.
+        fields_iterate = closure or not exact_factors
         # What the iteration may leave: the tolerances, or a share of the step's local time error where that
         # is larger (the Newton test of CVODE and RADAU5 is set by the error test's tolerance the same way).
         # The local error is estimated from the predictors' distances: |U - U_start| for the speed and the
@@ -769,14 +791,17 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
         # a study of the time step converges at its own order (measured in the README).  Only where the
         # iteration's changes measure its error: the lattice's chord iteration (the undrained form's per-cell
         # Newton converges unevenly, and the stiff modes' line search shortens its changes).
-        time_error_share = MILNE_SHARE * num.iteration_error_share if predicted and lattice_chord else 0.0
+        # (not on a step whose factors are of another c1: the time error, estimated from the first correction,
+        # is then the estimate's as much as the step's, and that step converges to the tolerances)
+        time_error_share = (MILNE_SHARE * num.iteration_error_share if predicted and lattice_chord and exact_factors
+                            else 0.0)
         limit_u, limit_fields, field_distance = tolerance_u, num.closure_tolerance, 0.0
         response, previous_correction, previous_step_u, refreshes = None, math.inf, math.inf, 0
         previous_length = 1.0
         def response_key():
             # (the contact mode's operator moves with the sphere, continuously: its last response is its own)
             members = ("contact",) if mode == "contact" else ops.members
-            return members, weight, memory.closure_tag if mode not in CHORD_MODES else 0
+            return members, factor_weight, memory.closure_tag if mode not in CHORD_MODES else 0
 
         if mode in CHORD_MODES and memory.response_key == response_key():
             # The last step's response to U through the same factors: the speed's Newton step needs only
@@ -881,9 +906,9 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
             else:
                 u += step_u
                 fields = [f + d for f, d in zip(fields, steps)]
-                if closure:
-                    # Anderson mixing of the last few iterates: the closure's weak feedback, which the
-                    # factors leave out, otherwise costs a linear iteration.
+                if fields_iterate:
+                    # Anderson mixing of the last few iterates: the closure's weak feedback (or the other c1),
+                    # which the factors leave out, otherwise costs a linear iteration.
                     u, fields = mixer.mix(u, fields, corrections, step_u)
                 # The new state is evaluated only if the iteration goes on (below): the convergence test
                 # reads the corrections, and the step's result is evaluated once more after it anyway.
@@ -903,13 +928,13 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
                                          if q) / scale
                 limit_u = max(tolerance_u, time_error_share * abs(u - u_start))
                 limit_fields = max(num.closure_tolerance, time_error_share * field_distance)
-            if lattice_chord and iteration == 2:
+            if lattice_chord and iteration == 2 and exact_factors:
                 # How much the second correction leaves of the first: the contraction a first-iteration stop
                 # of the next steps is judged on.
                 memory.contraction = (change_u / previous_step_u if previous_step_u > 0.0 else 0.0,
                                       correction / previous_correction if previous_correction > 0.0 else 0.0)
                 memory.first_iteration_stops = 0
-            if change_u <= limit_u and (not closure or correction <= limit_fields):
+            if change_u <= limit_u and (not fields_iterate or correction <= limit_fields):
                 return finished()
             # (the lattice takes full steps: no line search there)
             chord = lattice_chord or (form != "undrained" and length == 1.0 and previous_length == 1.0)
@@ -917,7 +942,7 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
             # starts from its own quadratic: a contraction measured from a cruder start does not carry over)
             first_limit_u, first_limit_fields = ((limit_u, limit_fields) if every_start_quadratic
                                                  else (tolerance_u, num.closure_tolerance))
-            if (iteration == 1 and lattice_chord and memory.contraction is not None
+            if (iteration == 1 and lattice_chord and exact_factors and memory.contraction is not None
                     and ops.members == memory.members and memory.first_iteration_stops < FIRST_ITERATION_STOPS
                     and first_iteration_error(change_u, memory.contraction[0]) <= first_limit_u
                     and (not closure
@@ -932,7 +957,7 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
                 return finished()
             if (iteration > 1 and chord
                     and remaining_error(change_u, previous_step_u) <= limit_u
-                    and (not closure or remaining_error(correction, previous_correction) <= limit_fields)):
+                    and (not fields_iterate or remaining_error(correction, previous_correction) <= limit_fields)):
                 # Contracting fast: the error left is below the tolerance already (one solve saved).  Only
                 # where the changes measure the contraction: the lattice's chord iteration, and a stiff
                 # step whose last two steps were full.  A backtracked step's change is small because it was
@@ -980,6 +1005,10 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
     def free_attempt(start=None):
         nonlocal mode
         outcome = attempt(mode, start=start)
+        if outcome is None and mode in CHORD_MODES and chord_factor_weight != weight:
+            # The factors of the constant step's c1 slowed the chord past its patience: the step's own first,
+            # before the lattice is given up for the stiff mode's (another discretisation).
+            outcome = attempt(mode, start=start, own_factors=True)
         if outcome is None:
             memory.stiff_contact |= mode == "contact"
             mode = "exact" if mode == "contact" else "nearest"

@@ -123,8 +123,10 @@ def estimate(scenario: Scenario | Scene, memory_limit: float | None = None) -> F
     elif model == "quasi_static":
         factors = 1
     else:
+        # One per step size of the ladder (its factors are at BDF2's constant-step c1, the step after a change
+        # of size included), and the first step's backward Euler.
         k = max(0, int(round(math.log2(1.0 / num.initial_time_step_fraction))))
-        factors = 2 * (k + 1) + 1
+        factors = (k + 1) + 1
     contact_cells = int(math.ceil(0.5 * imp.diameter / cell)) + 1
     per_factor = _factor_entries(n_cells) * BYTES_PER_FACTOR_ENTRY + contact_cells * n_cells * 8.0
     memory = BASE_MEMORY + n_cells * BYTES_PER_CELL + factors * per_factor

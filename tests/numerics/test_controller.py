@@ -61,9 +61,10 @@ def test_the_run_reports_its_ladder_and_costs(dense_paper):
     d = dense_paper.diagnostics
     assert d["n_distinct_time_steps"] == 7  # dt_max / 2^k, k = 0..6
     np.testing.assert_allclose(d["min_time_step_used"], d["max_time_step"] / 64, rtol=1e-12)
-    # Per rung, c1/dt takes two values: BDF2 with step ratio 2 (the doubling step) and 1 (after
-    # it); the first step adds backward Euler.  That is the 2 (k + 1) + 1 of the feasibility estimate.
-    assert d["n_distinct_time_steps"] < d["n_factorizations"] <= 2 * d["n_distinct_time_steps"] + 1
+    # Per rung, c1/dt takes two values, BDF2 with step ratio 2 (the doubling step) and 1 (after it), and the
+    # factors one, BDF2's at a constant step (the doubling step's residual keeps its own c1); the first step
+    # adds backward Euler.  That is the (k + 1) + 1 of the feasibility estimate.
+    assert d["n_factorizations"] == d["n_distinct_time_steps"] + 1
     # All but one of them serve the ramp: the longest steps, at one size, share one c1/dt.
     assert d["n_ramp_factorizations"] == d["n_factorizations"] - 1
     assert d["coupling_evaluations"] >= d["n_steps"] and d["max_coupling_evaluations"] >= 2
@@ -73,15 +74,15 @@ def test_the_run_reports_its_ladder_and_costs(dense_paper):
 def test_the_moving_sphere_factorises_once_per_lattice_position_at_its_longest_step(dense):
     """After the ramp, a factor per lattice position the sphere's interval [k s, (k + 1) s] touches, no more.
 
-    The ramp's step sizes each take two c1/dt (backward Euler on the first step, BDF2 after each change of size;
-    BDF2 at a constant size), bar the longest's constant one: that weight is the run's smallest, shared by every
-    lattice position.
+    The ramp's step sizes each take one factor weight, BDF2's c1/dt at a constant step (also on the step after a
+    change of size), and the first step backward Euler's, bar the longest's: that weight is the run's smallest,
+    shared by every lattice position.
     """
     d = dense.diagnostics
     spacing = 0.5 * 0.002  # numerics.sphere_lattice = 0.5 core cells of COARSE's 2 mm
     deepest_interval = math.floor(dense.trajectory["penetration"].max() / spacing)
     assert d["closure_refreshes"] == 0 and d["n_exact_factorizations"] == 0
-    assert d["n_ramp_factorizations"] == 2 * d["n_distinct_time_steps"] - 1
+    assert d["n_ramp_factorizations"] == d["n_distinct_time_steps"]
     assert d["n_factorizations"] - d["n_ramp_factorizations"] == deepest_interval + 2  # positions 0 ... k + 1
 
 

@@ -53,13 +53,17 @@ def test_undrained_gas_state_law_holds_with_the_moving_sphere(undrained_gas):
 
 
 def test_transient_solver_at_tiny_compressibility_is_quasi_static():
-    """dense_water, chi = 1e-13 1/Pa (C ~ 2e-7), constant speed: transient and quasi-static agree to ~C."""
+    """dense_water, chi = 1e-13 1/Pa (C ~ 2e-7), constant speed: transient and quasi-static agree to ~C.
+
+    Both iterations converge to the tolerances (numerics.iteration_error_share = 0): a share of the time error
+    may leave 1e-4 of the contact pressure on a step after the ladder doubles, where each form's iteration stops
+    at its own point, and the limit is the equation's, not the iteration's."""
     common = ["impactor.motion=constant_speed", "numerics.cell_size=0.0011", "fluid.compressibility=1e-13",
-              "output.end_time=0.003", "output.snapshots=5", "output.probes=[]"]
+              "output.end_time=0.003", "output.snapshots=5", "output.probes=[]", "numerics.iteration_error_share=0"]
     runs = {model: run_scene("dense_water", common + [f"numerics.pressure_model={model}"])[1]
             for model in ("quasi_static", "transient")}
     quasi, transient = (runs[m].trajectory["contact_pressure"][1:] for m in ("quasi_static", "transient"))
-    # Measured 3e-7: the storage term is ~ C relative to the flux, and the closure's tolerance 1e-7.
+    # Measured 8e-7: the storage term is ~ C relative to the flux, and the closure's tolerance 1e-7.
     np.testing.assert_allclose(transient, quasi, rtol=1e-5)
 
 

@@ -269,3 +269,22 @@ def test_newtons_law_reads_the_same_contact_from_the_surface_cells_alone():
         np.testing.assert_allclose(surface, full, rtol=1e-12)
     # No contact: the axis' top cell stands in, as before.
     assert cs.contact_state(problem, problem.geometry(0.0), pressure)[0] == pressure[problem.grid.top_cells[0]]
+
+
+# --------------------------------------------------------------------------- the factors
+def test_a_step_size_takes_one_set_of_factors_at_the_same_result():
+    """The step after a change of step size solves its corrections with the constant step's factors (its own
+    c1 = 5/3 after the ladder doubles, the factors' 3/2): one factorisation a step size and lattice position
+    where there were two, and the same run, its residual keeping the step's own c1."""
+    shared = run("dense_water.toml", DENSE)
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(cs, "SHARED_STEP_FACTORS", False)
+        own = run("dense_water.toml", DENSE)
+    s, o = shared.diagnostics, own.diagnostics
+    assert s["n_steps"] == o["n_steps"]
+    # One factorisation less for each of the ladder's six doublings (dt_max / 64 to dt_max, the last one's shared
+    # with the longest steps' weight).  Measured: 17 factorisations against 23 (9 and 15 of them the ramp's),
+    # 926 iterations against 922, 1 424 solves against 1 431; the summaries within 5e-9.
+    assert o["n_ramp_factorizations"] - s["n_ramp_factorizations"] == 6
+    assert o["n_factorizations"] - s["n_factorizations"] == 6
+    assert_same_summary(shared, own, rtol=1e-7)
