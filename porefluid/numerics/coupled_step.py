@@ -791,10 +791,14 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
         # a study of the time step converges at its own order (measured in the README).  Only where the
         # iteration's changes measure its error: the lattice's chord iteration (the undrained form's per-cell
         # Newton converges unevenly, and the stiff modes' line search shortens its changes).
-        # (not on a step whose factors are of another c1: the time error, estimated from the first correction,
-        # is then the estimate's as much as the step's, and that step converges to the tolerances)
-        time_error_share = (MILNE_SHARE * num.iteration_error_share if predicted and lattice_chord and exact_factors
-                            else 0.0)
+        # Not on a step whose factors are of another c1 (the first correction is then the factors' error as much
+        # as the step's), nor in the first contact's mode: its operator moves with the sphere, so its past
+        # fields are other operators' and their extrapolation's distance is the cover's change, not a time
+        # error (the stability report's dphi=+0 scene: the first correction 8-13 % of the field a step where the
+        # contact pressure's time error is 0.13 %; stopped on its share, that history moved by its whole time
+        # error).  Both converge to the tolerances.
+        time_error_share = (MILNE_SHARE * num.iteration_error_share
+                            if predicted and mode == "lattice" and lattice_chord and exact_factors else 0.0)
         limit_u, limit_fields, field_distance = tolerance_u, num.closure_tolerance, 0.0
         response, previous_correction, previous_step_u, refreshes = None, math.inf, math.inf, 0
         previous_length = 1.0

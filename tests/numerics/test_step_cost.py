@@ -128,17 +128,39 @@ def test_the_iteration_leaves_a_tenth_of_the_time_error_in_fewer_iterations(capl
         time_error = 4.0 / 3.0 * np.max(np.abs(on_time(half, key) - exact))
         iteration_error = np.max(np.abs(on_time(shared, key) - exact))
         assert 0.0 < iteration_error < 0.1 * time_error, key
-    # Measured: 3e-4 of the time error in the speed and 1e-4 in the penetration (2e-2 in the contact pressure, not
-    # asserted: its kinks at the cell faces make its time error uneven); 1.42 iterations a step against 1.92 with
-    # the tolerances alone, 2.60 solves against 3.49.
+    # Measured: 4e-4 of the time error in the speed and 9e-5 in the penetration (1e-2 in the contact pressure, not
+    # asserted: its kinks at the cell faces make its time error uneven); 1.53 iterations a step against 1.92 with
+    # the tolerances alone, 2.68 solves against 3.46 (the first contact's steps converge to the tolerances).
     assert shared.diagnostics["n_steps"] == alone.diagnostics["n_steps"]
     assert shared.diagnostics["coupling_evaluations"] < 0.85 * alone.diagnostics["coupling_evaluations"]
     assert shared.diagnostics["n_triangular_solves"] < 0.85 * alone.diagnostics["n_triangular_solves"]
     # A step into a new lattice interval (its new position starts from a neighbour's field) and the two after it
     # (their new position's past is too short for a quadratic) take the time error from the position that has
-    # its quadratic start.  Measured: 3 steps went to a third iteration against 31 with the tolerances alone (16
-    # when such steps still converged to the tolerances), 1.42 iterations a step against 1.45.
+    # its quadratic start.  Measured: 4 steps went to a third iteration against 32 with the tolerances alone (16
+    # when such steps still converged to the tolerances).
     assert shared_third <= 6 and alone_third >= 20
+
+
+def test_the_first_contact_leaves_less_than_a_tenth_of_its_time_error():
+    """The first contact's mode (its operator moves with the sphere) converges to the tolerances: its past fields
+    are other operators', so their extrapolation's distance is not its time error.  The stability report's
+    dphi=+0 scene at D/32, whose first contact contracts slowly (0.06 an iteration): stopped on the share of that
+    distance, its contact-pressure history moved by 1.02 of its time error (measured before the change)."""
+    from porefluid.reports.stability import design
+
+    scenario = next(s for s in design(32) if s.label == "dphi=+0").scenario
+    shared = Simulation(scenario).run()
+    converged_numerics = {"iteration_error_share": 0.0, "closure_tolerance": 1e-10, "coupling_tolerance": 1e-13}
+    converged = Simulation(scenario.with_values(numerics=converged_numerics)).run()
+    dt = converged.diagnostics["max_time_step"]
+    half = Simulation(scenario.with_values(numerics={**converged_numerics, "time_step": dt / 2})).run()
+    time = converged.trajectory["time"]
+    for key in ("velocity", "contact_pressure"):
+        exact = converged.trajectory[key]
+        time_error = 4.0 / 3.0 * np.max(np.abs(np.interp(time, half.trajectory["time"], half.trajectory[key]) - exact))
+        iteration_error = np.max(np.abs(np.interp(time, shared.trajectory["time"], shared.trajectory[key]) - exact))
+        # Measured: 4e-3 of the time error in the speed, 5e-2 in the contact pressure.
+        assert iteration_error < 0.1 * time_error, key
 
 
 #: dense_water at D/48 for 1 ms, with tolerances below what its arithmetic resolves (corrections stall at ~1e-12).
@@ -284,7 +306,8 @@ def test_a_step_size_takes_one_set_of_factors_at_the_same_result():
     assert s["n_steps"] == o["n_steps"]
     # One factorisation less for each of the ladder's six doublings (dt_max / 64 to dt_max, the last one's shared
     # with the longest steps' weight).  Measured: 17 factorisations against 23 (9 and 15 of them the ramp's),
-    # 926 iterations against 922, 1 424 solves against 1 431; the summaries within 5e-9.
+    # 1 012 iterations against 1 010, 1 512 solves against 1 522; the summaries within 2.8e-7 (the peak contact
+    # pressure; the first contact's steps converge to the tolerance, 1e-7, each run at its own iterate).
     assert o["n_ramp_factorizations"] - s["n_ramp_factorizations"] == 6
     assert o["n_factorizations"] - s["n_factorizations"] == 6
-    assert_same_summary(shared, own, rtol=1e-7)
+    assert_same_summary(shared, own, rtol=1e-6)
