@@ -668,13 +668,16 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
             return previous_fields[key].copy()
 
         fields = []
-        # Which fields start from their quadratic extrapolation in time, whose distance to the step's solution
-        # measures the step's local time error (a neighbour's field, the last pressure's or a shorter
-        # extrapolation's does not).
-        quadratic_starts = []
+        # Whether every field starts from its quadratic extrapolation in time, whose distance to the step's
+        # solution measures the step's local time error (a neighbour's or the last pressure's does not).  (A
+        # step into a new lattice interval, whose new position starts from its neighbour's field, was let take
+        # its time error from the other position's distance: the first correction, which then carries the
+        # neighbour's error, made the contraction look a hundred times faster than it was, and a constant-speed
+        # scene's contact pressure moved by 0.37 of its time error; the stability report's const C~1e-9 dense.)
+        predicted = start is None and pinned is None and speed_predicted
         for member in ops.members:
             if member in previous_fields:
-                quadratic_starts.append(quadratic(member))
+                predicted = predicted and quadratic(member)
                 fields.append(extrapolated(member))
             elif previous_fields and member is not None and member[0] == "lattice":
                 # A lattice position new to the iteration: its nearest neighbour's last field (moving that
@@ -682,16 +685,10 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
                 nearest = min(previous_fields, key=lambda m: abs(m[1] - member[1]) if m and m[0] == "lattice"
                               else math.inf)
                 fields.append(previous_fields[nearest].copy())
-                quadratic_starts.append(False)
+                predicted = False
             else:
                 fields.append(history.pressure.copy())
-                quadratic_starts.append(False)
-        # The step's time error is one for all its fields (two lattice positions a spacing apart solve nearly
-        # the same problem): any field with a quadratic start measures it, for the others too.  So a step into
-        # a new lattice interval, whose new position starts from its neighbour's field, still converges to a
-        # share of its time error, not to the tolerances.
-        predicted = start is None and pinned is None and speed_predicted and any(quadratic_starts)
-        every_start_quadratic = predicted and all(quadratic_starts)
+                predicted = False
         u = u_start
         if start is not None:
             u, fields = start[0], [start[1].copy() for _ in ops.members]
@@ -927,9 +924,7 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
             change_u = abs(length * step_u)
             if time_error_share:
                 if iteration == 1:
-                    # (the largest first correction among the fields that measure the time error)
-                    field_distance = max(largest_on_bed(c, bed) for c, q in zip(corrections, quadratic_starts)
-                                         if q) / scale
+                    field_distance = correction
                 limit_u = max(tolerance_u, time_error_share * abs(u - u_start))
                 limit_fields = max(num.closure_tolerance, time_error_share * field_distance)
             if lattice_chord and iteration == 2 and exact_factors:
@@ -942,15 +937,11 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
                 return finished()
             # (the lattice takes full steps: no line search there)
             chord = lattice_chord or (form != "undrained" and length == 1.0 and previous_length == 1.0)
-            # (a stop after one correction, judged on the share of the time error, only once every field
-            # starts from its own quadratic: a contraction measured from a cruder start does not carry over)
-            first_limit_u, first_limit_fields = ((limit_u, limit_fields) if every_start_quadratic
-                                                 else (tolerance_u, num.closure_tolerance))
             if (iteration == 1 and lattice_chord and exact_factors and memory.contraction is not None
                     and ops.members == memory.members and memory.first_iteration_stops < FIRST_ITERATION_STOPS
-                    and first_iteration_error(change_u, memory.contraction[0]) <= first_limit_u
+                    and first_iteration_error(change_u, memory.contraction[0]) <= limit_u
                     and (not closure
-                         or first_iteration_error(correction, memory.contraction[1]) <= first_limit_fields)):
+                         or first_iteration_error(correction, memory.contraction[1]) <= limit_fields)):
                 # The error left after one correction, from the contraction the last measured step had (the
                 # first iteration's stopping test of Radau IIA codes; Hairer & Wanner, Solving ODEs II, IV.8):
                 # where the closure's feedback is weak (a gas at low pressure: the second correction is 1e-6

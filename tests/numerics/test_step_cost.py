@@ -5,7 +5,6 @@ far tighter tolerance, and the incremental Anderson mixing with its plain
 definition (the cut operator's cheaper algebra: tests/numerics/test_cut_operator.py).
 """
 
-import logging
 import math
 
 import numpy as np
@@ -97,24 +96,13 @@ CONVERGED = ["numerics.iteration_error_share=0", "numerics.closure_tolerance=1e-
              "numerics.coupling_tolerance=1e-13"]
 
 
-def third_iterations(caplog) -> int:
-    """Lattice steps of the runs logged so far that went to a third chord iteration (cleared after)."""
-    count = sum(record.getMessage().startswith("lattice iteration 3:") for record in caplog.records)
-    caplog.clear()
-    return count
-
-
-def test_the_iteration_leaves_a_tenth_of_the_time_error_in_fewer_iterations(caplog):
+def test_the_iteration_leaves_a_tenth_of_the_time_error_in_fewer_iterations():
     """numerics.iteration_error_share (0.1): a step stops once the error it leaves is below a tenth of its own
     local time error, estimated from the predictors' distances (Milne's device).  Its trajectory is then within
     a tenth of the time error of the converged one, where the tolerances alone take more iterations."""
-    caplog.set_level(logging.DEBUG, logger=cs.__name__)
     shared = run("dense_water.toml", TIME_ERROR_SCENE)
-    shared_third = third_iterations(caplog)
-    alone = run("dense_water.toml", TIME_ERROR_SCENE + ["numerics.iteration_error_share=0"])
-    alone_third = third_iterations(caplog)
-    caplog.set_level(logging.WARNING, logger=cs.__name__)
     converged = run("dense_water.toml", TIME_ERROR_SCENE + CONVERGED)
+    alone = run("dense_water.toml", TIME_ERROR_SCENE + ["numerics.iteration_error_share=0"])
     dt = converged.diagnostics["max_time_step"]
     half = run("dense_water.toml", TIME_ERROR_SCENE + CONVERGED + [f"numerics.time_step={dt / 2!r}"])
     time = converged.trajectory["time"]
@@ -128,17 +116,12 @@ def test_the_iteration_leaves_a_tenth_of_the_time_error_in_fewer_iterations(capl
         time_error = 4.0 / 3.0 * np.max(np.abs(on_time(half, key) - exact))
         iteration_error = np.max(np.abs(on_time(shared, key) - exact))
         assert 0.0 < iteration_error < 0.1 * time_error, key
-    # Measured: 4e-4 of the time error in the speed and 9e-5 in the penetration (1e-2 in the contact pressure, not
-    # asserted: its kinks at the cell faces make its time error uneven); 1.53 iterations a step against 1.92 with
-    # the tolerances alone, 2.68 solves against 3.46 (the first contact's steps converge to the tolerances).
+    # Measured: 4e-4 of the time error in the speed and 2e-4 in the penetration (1e-2 in the contact pressure, not
+    # asserted: its kinks at the cell faces make its time error uneven); 1.56 iterations a step against 1.92 with
+    # the tolerances alone, 2.76 solves against 3.46 (the first contact's steps converge to the tolerances).
     assert shared.diagnostics["n_steps"] == alone.diagnostics["n_steps"]
     assert shared.diagnostics["coupling_evaluations"] < 0.85 * alone.diagnostics["coupling_evaluations"]
     assert shared.diagnostics["n_triangular_solves"] < 0.85 * alone.diagnostics["n_triangular_solves"]
-    # A step into a new lattice interval (its new position starts from a neighbour's field) and the two after it
-    # (their new position's past is too short for a quadratic) take the time error from the position that has
-    # its quadratic start.  Measured: 4 steps went to a third iteration against 32 with the tolerances alone (16
-    # when such steps still converged to the tolerances).
-    assert shared_third <= 6 and alone_third >= 20
 
 
 def test_the_first_contact_leaves_less_than_a_tenth_of_its_time_error():
