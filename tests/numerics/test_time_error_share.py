@@ -1,0 +1,37 @@
+"""The iteration's share of the time error (numerics.iteration_error_share) against the time error itself, on the
+scenes where its estimate of that error was once wrong (the stability report's, at D/32).
+
+The share's own check on dense_water, and its cost in iterations, are in tests/numerics/test_step_cost.py.
+"""
+
+import numpy as np
+import pytest
+
+from porefluid.numerics import Simulation
+
+
+@pytest.mark.parametrize("label, keys", [("dphi=+0", ("velocity", "contact_pressure")),
+                                         ("const C~1e-9 dense", ("contact_pressure",))])
+def test_the_share_of_the_time_error_holds_where_its_estimate_was_wrong(label, keys):
+    """Two scenes of the stability report (D/32) where the share's estimate of the time error was not one: in
+    dphi=+0 the first contact's mode (its operator moves with the sphere, so the extrapolation of its past
+    fields, other operators', measures the cover's change; stopped on it, the contact-pressure history moved by
+    1.02 of its time error); in const C~1e-9 dense a step into a new lattice interval (its first correction
+    carries the neighbour's field's error, and the contraction it measured looked far faster than it was: 0.37
+    of the time error).  Both now converge to the tolerances there."""
+    from porefluid.reports.stability import design
+
+    scenario = next(s for s in design(32) if s.label == label).scenario
+    shared = Simulation(scenario).run()
+    converged_numerics = {"iteration_error_share": 0.0, "closure_tolerance": 1e-10, "coupling_tolerance": 1e-13}
+    converged = Simulation(scenario.with_values(numerics=converged_numerics)).run()
+    dt = converged.diagnostics["max_time_step"]
+    half = Simulation(scenario.with_values(numerics={**converged_numerics, "time_step": dt / 2})).run()
+    time = converged.trajectory["time"]
+    for key in keys:
+        exact = converged.trajectory[key]
+        time_error = 4.0 / 3.0 * np.max(np.abs(np.interp(time, half.trajectory["time"], half.trajectory[key]) - exact))
+        iteration_error = np.max(np.abs(np.interp(time, shared.trajectory["time"], shared.trajectory[key]) - exact))
+        # Measured: dphi=+0 4e-3 of the time error in the speed and 6e-2 in the contact pressure; const C~1e-9
+        # dense 2e-2 in the contact pressure (its speed is the impactor's, without time error).
+        assert iteration_error < 0.1 * time_error, key
