@@ -271,7 +271,9 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "iteration_error_share": Key(float, 0.1, "", 0.0, 1.0,
                                      doc="the iteration also stops once the error it leaves is below this share of "
                                          "the step's local time error (estimated from the predictor's distance, "
-                                         "Milne's device); 0: closure_tolerance and coupling_tolerance alone"),
+                                         "Milne's device; in the lattice's chord iteration, where every field "
+                                         "starts from its own quadratic); 0: closure_tolerance and "
+                                         "coupling_tolerance alone"),
         "max_coupling_iterations": Key(int, 30, "", 2, 1000, doc="iterations of the implicit sphere-pressure coupling per step"),
         "max_steps": Key(int, 200000, "", 1, 10**8, doc="hard cap on the number of steps"),
     },
