@@ -940,7 +940,7 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
             if (iteration == 1 and lattice_chord and exact_factors and memory.contraction is not None
                     and ops.members == memory.members and memory.first_iteration_stops < FIRST_ITERATION_STOPS
                     and first_iteration_error(change_u, memory.contraction[0]) <= limit_u
-                    and (not closure
+                    and (not fields_iterate
                          or first_iteration_error(correction, memory.contraction[1]) <= limit_fields)):
                 # The error left after one correction, from the contraction the last measured step had (the
                 # first iteration's stopping test of Radau IIA codes; Hairer & Wanner, Solving ODEs II, IV.8):

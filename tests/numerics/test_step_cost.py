@@ -115,7 +115,7 @@ def test_the_iteration_leaves_a_tenth_of_the_time_error_in_fewer_iterations():
         # BDF2: the error at dt is 4/3 of the difference to dt/2.
         time_error = 4.0 / 3.0 * np.max(np.abs(on_time(half, key) - exact))
         iteration_error = np.max(np.abs(on_time(shared, key) - exact))
-        assert 0.0 < iteration_error < 0.1 * time_error, key
+        assert 0.0 < iteration_error < 0.1 * time_error, f"{key}: {iteration_error / time_error:.3g} of the time error"
     # Measured: 4e-4 of the time error in the speed and 2e-4 in the penetration (1e-2 in the contact pressure, not
     # asserted: its kinks at the cell faces make its time error uneven); 1.56 iterations a step against 1.92 with
     # the tolerances alone, 2.76 solves against 3.46 (the first contact's steps converge to the tolerances).

@@ -34,4 +34,5 @@ def test_the_share_of_the_time_error_holds_where_its_estimate_was_wrong(label, k
         iteration_error = np.max(np.abs(np.interp(time, shared.trajectory["time"], shared.trajectory[key]) - exact))
         # Measured: dphi=+0 4e-3 of the time error in the speed and 6e-2 in the contact pressure; const C~1e-9
         # dense 2e-2 in the contact pressure (its speed is the impactor's, without time error).
-        assert iteration_error < 0.1 * time_error, key
+        # (the message gives the share, so that a run of this file on an older commit says how far it was)
+        assert iteration_error < 0.1 * time_error, f"{key}: {iteration_error / time_error:.3g} of the time error"
