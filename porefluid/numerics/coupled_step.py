@@ -68,6 +68,10 @@ ROUND_OFF_FLOOR = 1e-10
 #: Steps in a row the lattice's iteration may stop after its first correction, judged on the contraction last
 #: measured, before a step iterates twice again to measure it afresh.
 FIRST_ITERATION_STOPS = 8
+#: A first-iteration stop is refused once the step's first change (of U, or of the fields) has grown to more than
+#: this many times the first change of the step that measured the contraction: the iteration has slowed since, and
+#: the error each stop leaves comes back amplified in the next step's extrapolated start.
+FIRST_CHANGE_GROWTH = 2.0
 #: Steps in the stiff mode before the lattice is tried again.
 LATTICE_RETRY = 25
 #: A contact radius below this many core cells is solved with the exact operator, not the lattice.
@@ -149,6 +153,7 @@ class SolverMemory:
     steps_since_stiff: int = 0
     contraction: tuple | None = None  # (speed, fields): the last lattice step's measured contraction
     first_iteration_stops: int = 0    # steps in a row stopped on it since it was measured
+    measured_first_changes: tuple | None = None  # (speed, fields): the first changes of the step that measured it
     stiff_contact: bool = False       # a first contact's closure was too stiff for factors without it
     round_off_stops: int = 0          # steps whose chord iteration stopped at its round-off floor
     round_off_correction: float = 0.0  # the largest relative field correction such a stop left
@@ -557,6 +562,22 @@ def remaining_error(change: float, previous: float) -> float:
     return change * theta / (1.0 - theta) if theta <= ESTIMATE_CONTRACTION else math.inf
 
 
+def grown_since_measured(first_changes: tuple, measured: tuple | None, fields_judged: bool) -> bool:
+    """Whether a step's first changes (U's, the fields') have grown past :data:`FIRST_CHANGE_GROWTH` times those
+    of the step that measured the contraction (no such step: True).
+
+    From a quadratic start the first changes measure the local time error, which moves smoothly from step to step.
+    Where they grow geometrically the iteration has slowed since its contraction was measured, and each stop's
+    error returns in the next start: the stability report's ``dphi=+0`` scene at D/32, where the chord iteration
+    stopped contracting within three steps (its second correction as large as its first) and eight first-iteration
+    stops in a row let the first correction grow 3.3 times a step, the contact pressure 13 local time errors off.
+    """
+    if measured is None:
+        return True
+    return first_changes[0] > FIRST_CHANGE_GROWTH * measured[0] or (
+        fields_judged and first_changes[1] > FIRST_CHANGE_GROWTH * measured[1])
+
+
 def first_iteration_error(change: float, contraction: float) -> float:
     """The error left after a first change of this size, judged on a contraction measured at an earlier step.
 
@@ -653,6 +674,20 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
 
         def extrapolated(key):
             """The field of operator ``key`` extrapolated in time through its last three, two or one fields."""
+            if mode == "lattice" and not quadratic(key):
+                # A lattice position one or two steps into the iteration: its own past is too short for the
+                # quadratic, but the other position's is not.  Neighbouring positions' fields move alike in time
+                # (the same source, operators a lattice interval apart), so it moves as that one does, and their
+                # difference, where it has two past fields, is moved on linearly.  (From its own past alone, the
+                # step after a change of interval took 3.5 iterations, 2.1 this way; a step well inside an
+                # interval takes 1.2: dense_water.)
+                guide = next((m for m in ops.members if m != key and quadratic(m)), None)
+                if guide is not None:
+                    field = previous_fields[key] + (extrapolated(guide) - previous_fields[guide])
+                    if key in older_fields and memory.last_step:
+                        field += (dt / memory.last_step) * ((previous_fields[key] - older_fields[key])
+                                                            - (previous_fields[guide] - older_fields[guide]))
+                    return field
             if quadratic(key):
                 # Quadratic (Lagrange through the last three fields): the field moves smoothly while the
                 # sphere stays in the lattice interval, and a closer start is an iteration less.
@@ -680,11 +715,18 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
                 predicted = predicted and quadratic(member)
                 fields.append(extrapolated(member))
             elif previous_fields and member is not None and member[0] == "lattice":
-                # A lattice position new to the iteration: its nearest neighbour's last field (moving that
-                # on in time, too, was measured to save nothing).
+                # A lattice position new to the iteration: its nearest neighbour's last field, or, where the
+                # neighbour's other neighbour was in use too (the sphere moved on by one interval), the line
+                # through those two positions' fields at this step, each moved on in time: the field is smooth
+                # in the sphere's position as well.  (The neighbour's last field alone, moved on in time or not,
+                # cost the step 3.3 iterations, the line 2.05: dense_water.)
                 nearest = min(previous_fields, key=lambda m: abs(m[1] - member[1]) if m and m[0] == "lattice"
                               else math.inf)
-                fields.append(previous_fields[nearest].copy())
+                beyond = ("lattice", 2 * nearest[1] - member[1]) if nearest and nearest[0] == "lattice" else None
+                if mode == "lattice" and beyond in previous_fields and quadratic(nearest) and quadratic(beyond):
+                    fields.append(2.0 * extrapolated(nearest) - extrapolated(beyond))
+                else:
+                    fields.append(previous_fields[nearest].copy())
                 predicted = False
             else:
                 fields.append(history.pressure.copy())
@@ -797,6 +839,7 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
         time_error_share = (MILNE_SHARE * num.iteration_error_share
                             if predicted and mode == "lattice" and lattice_chord and exact_factors else 0.0)
         limit_u, limit_fields, field_distance = tolerance_u, num.closure_tolerance, 0.0
+        first_changes = None  # (speed, fields): this iteration's first changes
         response, previous_correction, previous_step_u, refreshes = None, math.inf, math.inf, 0
         previous_length = 1.0
         def response_key():
@@ -933,12 +976,16 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
                 memory.contraction = (change_u / previous_step_u if previous_step_u > 0.0 else 0.0,
                                       correction / previous_correction if previous_correction > 0.0 else 0.0)
                 memory.first_iteration_stops = 0
+                memory.measured_first_changes = first_changes
+            if iteration == 1:
+                first_changes = (change_u, correction)
             if change_u <= limit_u and (not fields_iterate or correction <= limit_fields):
                 return finished()
             # (the lattice takes full steps: no line search there)
             chord = lattice_chord or (form != "undrained" and length == 1.0 and previous_length == 1.0)
             if (iteration == 1 and lattice_chord and exact_factors and memory.contraction is not None
                     and ops.members == memory.members and memory.first_iteration_stops < FIRST_ITERATION_STOPS
+                    and not grown_since_measured(first_changes, memory.measured_first_changes, fields_iterate)
                     and first_iteration_error(change_u, memory.contraction[0]) <= limit_u
                     and (not fields_iterate
                          or first_iteration_error(correction, memory.contraction[1]) <= limit_fields)):

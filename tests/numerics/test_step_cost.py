@@ -71,7 +71,7 @@ def dense_runs():
 @pytest.mark.slow
 def test_the_error_estimate_stops_earlier_at_the_tolerances_error(dense_runs):
     default, plain = dense_runs
-    # Measured: 2.27 iterations (5.1 solves) a step against 3.07 (6.3) with the plain test; the same motion as
+    # Measured: 1.89 iterations (2.89 solves) a step against 2.79 (4.21) with the plain test; the same motion as
     # with the plain test, which stops a contraction later (measured: 1e-8 relative).
     assert_cheaper_at_the_same_result(default, plain, 0.9)
 
@@ -84,8 +84,8 @@ def test_the_first_iteration_stop_saves_iterations_at_the_same_result():
     with pytest.MonkeyPatch.context() as patch:
         patch.setattr(cs, "FIRST_ITERATION_STOPS", 0)  # every step iterates at least twice, as before
         twice = run("dense_water.toml", DENSE)
-    # Measured at this D/32 (with the default share of the time error): 925 iterations against 1 153, 1 437
-    # solves against 1 893 (with the tolerances alone, 1 353 against 1 413); the summaries 1e-8 apart.
+    # Measured at this D/32 (with the default share of the time error): 1 033 iterations against 1 238, 1 554
+    # solves against 1 964 (with the tolerances alone, 1 080 against 1 241); the summaries 1e-8 apart.
     assert_cheaper_at_the_same_result(default, twice, 0.98)
 
 
@@ -117,11 +117,13 @@ def test_the_iteration_leaves_a_tenth_of_the_time_error_in_fewer_iterations():
         iteration_error = np.max(np.abs(on_time(shared, key) - exact))
         assert 0.0 < iteration_error < 0.1 * time_error, f"{key}: {iteration_error / time_error:.3g} of the time error"
     # Measured: 4e-4 of the time error in the speed and 2e-4 in the penetration (1e-2 in the contact pressure, not
-    # asserted: its kinks at the cell faces make its time error uneven); 1.56 iterations a step against 1.92 with
-    # the tolerances alone, 2.76 solves against 3.46 (the first contact's steps converge to the tolerances).
+    # asserted: its kinks at the cell faces make its time error uneven); 1.63 iterations a step against 1.91 with
+    # the tolerances alone, 2.89 solves against 3.44 (the first contact's steps converge to the tolerances).
+    # (1.56 and 2.76 before first-iteration stops were refused where the first changes grow,
+    # coupled_step.FIRST_CHANGE_GROWTH.)
     assert shared.diagnostics["n_steps"] == alone.diagnostics["n_steps"]
-    assert shared.diagnostics["coupling_evaluations"] < 0.85 * alone.diagnostics["coupling_evaluations"]
-    assert shared.diagnostics["n_triangular_solves"] < 0.85 * alone.diagnostics["n_triangular_solves"]
+    assert shared.diagnostics["coupling_evaluations"] < 0.9 * alone.diagnostics["coupling_evaluations"]
+    assert shared.diagnostics["n_triangular_solves"] < 0.9 * alone.diagnostics["n_triangular_solves"]
 
 
 #: dense_water at D/48 for 1 ms, with tolerances below what its arithmetic resolves (corrections stall at ~1e-12).

@@ -18,7 +18,14 @@ def test_the_share_of_the_time_error_holds_where_its_estimate_was_wrong(label, k
     fields, other operators', measures the cover's change; stopped on it, the contact-pressure history moved by
     1.02 of its time error); in const C~1e-9 dense a step into a new lattice interval (its first correction
     carries the neighbour's field's error, and the contraction it measured looked far faster than it was: 0.37
-    of the time error).  Both now converge to the tolerances there."""
+    of the time error).  Both now converge to the tolerances there.
+
+    Locally too: at every step, the iteration's error is below the largest time error of the 11 steps around it.
+    In dphi=+0 the chord iteration stops contracting within three steps (t = 9.4 ms and 14.9 ms), and first-
+    iteration stops judged on the contraction measured before that left the contact pressure 5 (at stop 32) and
+    13 (with the new lattice positions' better starts) local time errors off, while its largest error over the
+    run stayed below a tenth of the largest time error: the stop is now refused once the first changes have
+    grown (coupled_step.FIRST_CHANGE_GROWTH)."""
     from porefluid.reports.stability import design
 
     scenario = next(s for s in design(32) if s.label == label).scenario
@@ -30,9 +37,16 @@ def test_the_share_of_the_time_error_holds_where_its_estimate_was_wrong(label, k
     time = converged.trajectory["time"]
     for key in keys:
         exact = converged.trajectory[key]
-        time_error = 4.0 / 3.0 * np.max(np.abs(np.interp(time, half.trajectory["time"], half.trajectory[key]) - exact))
-        iteration_error = np.max(np.abs(np.interp(time, shared.trajectory["time"], shared.trajectory[key]) - exact))
-        # Measured: dphi=+0 4e-3 of the time error in the speed and 6e-2 in the contact pressure; const C~1e-9
-        # dense 2e-2 in the contact pressure (its speed is the impactor's, without time error).
-        # (the message gives the share, so that a run of this file on an older commit says how far it was)
+        time_errors = 4.0 / 3.0 * np.abs(np.interp(time, half.trajectory["time"], half.trajectory[key]) - exact)
+        iteration_errors = np.abs(np.interp(time, shared.trajectory["time"], shared.trajectory[key]) - exact)
+        time_error, iteration_error = np.max(time_errors), np.max(iteration_errors)
+        # Measured: dphi=+0 4.0e-3 of the time error in the speed and 5.6e-2 in the contact pressure; const C~1e-9
+        # dense 2.0e-2 in the contact pressure (its speed is the impactor's, without time error).
+        # (the messages give the share, so that a run of this file on an older commit says how far it was)
         assert iteration_error < 0.1 * time_error, f"{key}: {iteration_error / time_error:.3g} of the time error"
+        local_time_errors = np.array([time_errors[max(i - 5, 0):i + 6].max() for i in range(len(time))])
+        local = iteration_errors / np.maximum(local_time_errors, 1e-300 * time_error)
+        # Measured: dphi=+0 0.044 (speed) and 0.32 (contact pressure), const C~1e-9 dense 0.28.
+        worst = int(np.argmax(local))
+        assert local[worst] < 1.0, (f"{key}: {local[worst]:.3g} local time errors at t = {time[worst]:.4g} s "
+                                    f"(step {worst})")
