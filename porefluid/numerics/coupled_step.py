@@ -35,6 +35,7 @@ import numpy as np
 
 from ..physics.contact import submerged_volume
 from ..physics.dilatancy import equilibrium_packing_and_slope, grain_stress, sphere_bearing_stress
+from ..scenario.schema import SCHEMA
 from .problem import DiscreteProblem, Geometry
 
 logger = logging.getLogger(__name__)
@@ -59,6 +60,17 @@ STIFF_MIXING = True
 ESTIMATE_CONTRACTION = 0.5
 #: Iterations the lattice (factors without the closure) gets before the closure goes into the factors.
 LATTICE_PATIENCE = 12
+#: The tolerances the lattice's patience is judged at, whatever a run asks for: the defaults' (and their share of
+#: the time error).  A run with tighter tolerances keeps the lattice past its patience once its iteration has
+#: come within these (where the default run would have stopped), and gives it up (for the stiff mode, another
+#: discretisation) only where the default run would: tightening the tolerances then converges the same
+#: discretisation.  (Judged at each run's own, the converged runs of the stability report's dphi=-0.005 scene
+#: took the stiff mode on 2 more steps, and the contact pressure came out 50 time errors off.)
+PATIENCE_TOLERANCES = {key: SCHEMA["numerics"][key].default
+                       for key in ("closure_tolerance", "coupling_tolerance", "iteration_error_share")}
+#: Past its patience, the lattice's iteration (within the defaults' tolerances) gets at most this many times the
+#: patience in all before the stiff mode takes the step all the same.
+PATIENCE_EXTENSION = 3
 #: Relative corrections (of the fields, and of U to V) below which a chord iteration that stops contracting has
 #: reached its round-off floor (the operators' conditioning times the machine epsilon: the corrections of
 #: dense_water at D/96 stall at 1.0e-12 to 1.3e-12).  It stops there: a tolerance below that floor would otherwise
@@ -836,10 +848,14 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
         # error (the stability report's dphi=+0 scene: the first correction 8-13 % of the field a step where the
         # contact pressure's time error is 0.13 %; stopped on its share, that history moved by its whole time
         # error).  Both converge to the tolerances.
-        time_error_share = (MILNE_SHARE * num.iteration_error_share
-                            if predicted and mode == "lattice" and lattice_chord and exact_factors else 0.0)
+        shared = predicted and mode == "lattice" and lattice_chord and exact_factors
+        time_error_share = MILNE_SHARE * num.iteration_error_share if shared else 0.0
+        patience_share = MILNE_SHARE * PATIENCE_TOLERANCES["iteration_error_share"] if shared else 0.0
+        patience_u = max(tolerance_u, PATIENCE_TOLERANCES["coupling_tolerance"] * scene.impact_speed)
+        patience_fields = max(num.closure_tolerance, PATIENCE_TOLERANCES["closure_tolerance"])
         limit_u, limit_fields, field_distance = tolerance_u, num.closure_tolerance, 0.0
         first_changes = None  # (speed, fields): this iteration's first changes
+        within_defaults = False  # whether the iteration has met the defaults' tolerances (PATIENCE_TOLERANCES)
         response, previous_correction, previous_step_u, refreshes = None, math.inf, math.inf, 0
         previous_length = 1.0
         def response_key():
@@ -1017,8 +1033,21 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
                 memory.round_off_stops += 1
                 memory.round_off_correction = max(memory.round_off_correction, correction)
                 return finished()
-            if closure and mode in CHORD_MODES and iteration >= LATTICE_PATIENCE:
-                return None  # too stiff for the lattice's factors: the closure must be in them
+            if closure and mode in CHORD_MODES and chord and not within_defaults:
+                # Whether the iteration has come within the defaults' tolerances (PATIENCE_TOLERANCES) yet, by
+                # either of the stop's tests above: where the default run would have stopped.  (With the defaults'
+                # own tolerances those tests are the stop's, and this never holds: the step has returned.)
+                within_u = max(patience_u, patience_share * abs(u - u_start), limit_u)
+                within_fields = max(patience_fields, patience_share * first_changes[1], limit_fields)
+                within_defaults = (change_u <= within_u and (not fields_iterate or correction <= within_fields)) or (
+                    iteration > 1 and remaining_error(change_u, previous_step_u) <= within_u
+                    and (not fields_iterate or remaining_error(correction, previous_correction) <= within_fields))
+            if closure and mode in CHORD_MODES and iteration >= LATTICE_PATIENCE and (
+                    not within_defaults or iteration >= PATIENCE_EXTENSION * LATTICE_PATIENCE):
+                # Too stiff for the lattice's factors: the closure must be in them.  Unless the iteration has come
+                # within the defaults' tolerances: a run asking for tighter ones then iterates on where the
+                # default run would have stopped, rather than change the discretisation.
+                return None
             slow = iteration > 1 and correction > SLOW_CONTRACTION * previous_correction
             if slow and carries_closure and refreshes < MAX_REFRESHES:
                 # The closure has moved on since the factor was made: rebuild it with its current diagonal.

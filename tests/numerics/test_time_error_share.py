@@ -11,7 +11,8 @@ from porefluid.numerics import Simulation
 
 
 @pytest.mark.parametrize("label, keys", [("dphi=+0", ("velocity", "contact_pressure")),
-                                         ("const C~1e-9 dense", ("contact_pressure",))])
+                                         ("const C~1e-9 dense", ("contact_pressure",)),
+                                         ("dphi=-0.005", ("velocity", "contact_pressure"))])
 def test_the_share_of_the_time_error_holds_where_its_estimate_was_wrong(label, keys):
     """Two scenes of the stability report (D/32) where the share's estimate of the time error was not one: in
     dphi=+0 the first contact's mode (its operator moves with the sphere, so the extrapolation of its past
@@ -25,7 +26,13 @@ def test_the_share_of_the_time_error_holds_where_its_estimate_was_wrong(label, k
     iteration stops judged on the contraction measured before that left the contact pressure 5 (at stop 32) and
     13 (with the new lattice positions' better starts) local time errors off, while its largest error over the
     run stayed below a tenth of the largest time error: the stop is now refused once the first changes have
-    grown (coupled_step.FIRST_CHANGE_GROWTH)."""
+    grown (coupled_step.FIRST_CHANGE_GROWTH).
+
+    And the converged run takes the same discretisation: in dphi=-0.005 the lattice's patience (12 iterations)
+    ran out in the converged run, at its tighter tolerances, on steps the default run had finished, which then
+    went to the stiff mode (the nearest position's factor with the closure in it, another discretisation): 387
+    stiff steps against 385, and the contact pressure 50 time errors apart.  The patience is now judged at the
+    defaults' tolerances (coupled_step.PATIENCE_TOLERANCES)."""
     from porefluid.reports.stability import design
 
     scenario = next(s for s in design(32) if s.label == label).scenario
@@ -35,18 +42,21 @@ def test_the_share_of_the_time_error_holds_where_its_estimate_was_wrong(label, k
     dt = converged.diagnostics["max_time_step"]
     half = Simulation(scenario.with_values(numerics={**converged_numerics, "time_step": dt / 2})).run()
     time = converged.trajectory["time"]
+    assert shared.diagnostics["stiff_steps"] == converged.diagnostics["stiff_steps"]
     for key in keys:
         exact = converged.trajectory[key]
         time_errors = 4.0 / 3.0 * np.abs(np.interp(time, half.trajectory["time"], half.trajectory[key]) - exact)
         iteration_errors = np.abs(np.interp(time, shared.trajectory["time"], shared.trajectory[key]) - exact)
         time_error, iteration_error = np.max(time_errors), np.max(iteration_errors)
         # Measured: dphi=+0 4.0e-3 of the time error in the speed and 5.6e-2 in the contact pressure; const C~1e-9
-        # dense 2.0e-2 in the contact pressure (its speed is the impactor's, without time error).
+        # dense 2.0e-2 in the contact pressure (its speed is the impactor's, without time error); dphi=-0.005
+        # 6.3e-5 and 5.1e-6 (0.24 and 50 before the patience's tolerances).
         # (the messages give the share, so that a run of this file on an older commit says how far it was)
         assert iteration_error < 0.1 * time_error, f"{key}: {iteration_error / time_error:.3g} of the time error"
         local_time_errors = np.array([time_errors[max(i - 5, 0):i + 6].max() for i in range(len(time))])
         local = iteration_errors / np.maximum(local_time_errors, 1e-300 * time_error)
-        # Measured: dphi=+0 0.044 (speed) and 0.32 (contact pressure), const C~1e-9 dense 0.28.
+        # Measured: dphi=+0 0.044 (speed) and 0.32 (contact pressure), const C~1e-9 dense 0.28, dphi=-0.005
+        # 4.7e-4 and 3.6e-3.
         worst = int(np.argmax(local))
         assert local[worst] < 1.0, (f"{key}: {local[worst]:.3g} local time errors at t = {time[worst]:.4g} s "
                                     f"(step {worst})")
