@@ -226,6 +226,8 @@ class Simulation:
                        "closure_refreshes": memory.refreshes, "stiff_steps": memory.stiff_steps,
                        "round_off_stops": memory.round_off_stops,
                        "round_off_correction": memory.round_off_correction,
+                       "tolerance_stops": memory.tolerance_stops,
+                       "tolerance_stop_correction": memory.tolerance_stop_correction,
                        "rejected_steps": rejected_steps,
                        # Solves beyond a step's first that a change of the cells held at the cavitation bound cost.
                        "cavitation_extra_passes": extra_passes,
@@ -259,6 +261,20 @@ class Simulation:
                    f"corrections up to {diagnostics['round_off_correction']:.2g}), short of numerics.closure_tolerance "
                    f"= {num.closure_tolerance:.3g} or coupling_tolerance = {num.coupling_tolerance:.3g}: tolerances "
                    f"below about 1e-11 buy nothing here")
+        logger.warning("%s: %s", self.scene.name, warning)
+        return (warning,)
+
+    def _tolerance_stop_warnings(self, diagnostics) -> tuple[str, ...]:
+        """A warning, logged, if steps met the default tolerances but not the run's tighter ones."""
+        stops = diagnostics["tolerance_stops"]
+        if not stops:
+            return ()
+        num = self.scene.numerics
+        warning = (f"{stops} of {diagnostics['n_steps']} steps met the default tolerances but not "
+                   f"numerics.closure_tolerance = {num.closure_tolerance:.3g} or coupling_tolerance = "
+                   f"{num.coupling_tolerance:.3g} in numerics.max_closure_iterations = {num.max_closure_iterations} "
+                   f"iterations (relative corrections up to {diagnostics['tolerance_stop_correction']:.2g}), and "
+                   f"were taken as they were")
         logger.warning("%s: %s", self.scene.name, warning)
         return (warning,)
 
@@ -301,7 +317,8 @@ class Simulation:
             "time_order": scene.numerics.time_order,
             # Doubts about the result itself (porefluid.scenario.feasibility.validity_warnings), kept with it.
             "validity_warnings": " | ".join(self.feasibility.warnings + self._path_warnings(arrays)
-                                            + self._round_off_warnings(diagnostics))})
+                                            + self._round_off_warnings(diagnostics)
+                                            + self._tolerance_stop_warnings(diagnostics))})
         logger.info("%s: %s after %d steps, %.3g s wall", scene.name, diagnostics["stop_reason"],
                     diagnostics["n_steps"], diagnostics["wall_time"])
         shape = (len(snapshots.times), problem.grid.n_z, problem.grid.n_r)

@@ -169,6 +169,8 @@ class SolverMemory:
     stiff_contact: bool = False       # a first contact's closure was too stiff for factors without it
     round_off_stops: int = 0          # steps whose chord iteration stopped at its round-off floor
     round_off_correction: float = 0.0  # the largest relative field correction such a stop left
+    tolerance_stops: int = 0          # steps that met the default tolerances, not the run's, in its iterations
+    tolerance_stop_correction: float = 0.0  # the largest relative field correction such a stop left
 
 
 @dataclass(frozen=True)
@@ -1033,14 +1035,14 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
                 memory.round_off_stops += 1
                 memory.round_off_correction = max(memory.round_off_correction, correction)
                 return finished()
-            if closure and mode in CHORD_MODES and chord and not within_defaults:
+            if not within_defaults:
                 # Whether the iteration has come within the defaults' tolerances (PATIENCE_TOLERANCES) yet, by
                 # either of the stop's tests above: where the default run would have stopped.  (With the defaults'
                 # own tolerances those tests are the stop's, and this never holds: the step has returned.)
                 within_u = max(patience_u, patience_share * abs(u - u_start), limit_u)
                 within_fields = max(patience_fields, patience_share * first_changes[1], limit_fields)
                 within_defaults = (change_u <= within_u and (not fields_iterate or correction <= within_fields)) or (
-                    iteration > 1 and remaining_error(change_u, previous_step_u) <= within_u
+                    iteration > 1 and chord and remaining_error(change_u, previous_step_u) <= within_u
                     and (not fields_iterate or remaining_error(correction, previous_correction) <= within_fields))
             if closure and mode in CHORD_MODES and iteration >= LATTICE_PATIENCE and (
                     not within_defaults or iteration >= PATIENCE_EXTENSION * LATTICE_PATIENCE):
@@ -1058,6 +1060,14 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
             previous_correction, previous_step_u, previous_length = correction, change_u, length
             if state is None:
                 state = evaluate(u, fields)
+        if within_defaults:
+            # Met the defaults' tolerances but not the run's tighter ones in all its iterations (a stiff closure
+            # stalls a few 1e-9 short of 1e-10): taken as it is, counted, and said (Simulation's warnings), as at
+            # the round-off floor.  Halving the step instead changed the time grid where the default run's did
+            # not: the stability report's dphi=-0.05 at D/48, 11 halvings against 9.
+            memory.tolerance_stops += 1
+            memory.tolerance_stop_correction = max(memory.tolerance_stop_correction, correction)
+            return finished()
         raise ConvergenceError(f"{scene.name}: the pressure-sphere-packing iteration did not converge in "
                               f"{num.max_closure_iterations} iterations (numerics.max_closure_iterations; "
                               f"last relative correction {correction:.2g})")

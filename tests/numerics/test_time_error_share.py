@@ -60,3 +60,26 @@ def test_the_share_of_the_time_error_holds_where_its_estimate_was_wrong(label, k
         worst = int(np.argmax(local))
         assert local[worst] < 1.0, (f"{key}: {local[worst]:.3g} local time errors at t = {time[worst]:.4g} s "
                                     f"(step {worst})")
+
+
+@pytest.mark.slow
+def test_a_converged_run_keeps_the_default_runs_time_steps():
+    """A step whose iteration meets the default tolerances but not a run's tighter ones in
+    numerics.max_closure_iterations is taken as it is, counted and said, not halved: halving it changed the time
+    grid where the default run's did not (the stability report's dphi=-0.05 at D/48: 11 halvings and 430 steps
+    against 9 and 429, the contact pressure 2.2 time errors from the default run's)."""
+    from porefluid.reports.stability import design
+
+    scenario = next(s for s in design(48) if s.label == "dphi=-0.05").scenario
+    default = Simulation(scenario).run()
+    converged = Simulation(scenario.with_values(numerics={
+        "iteration_error_share": 0.0, "closure_tolerance": 1e-10, "coupling_tolerance": 1e-13})).run()
+    for key in ("n_steps", "rejected_steps", "stiff_steps"):
+        assert converged.diagnostics[key] == default.diagnostics[key], key
+    # Measured: one such step, its last relative correction 1.5e-8; the contact pressure 2e-5 of its time error
+    # from the default run's.
+    assert default.diagnostics["tolerance_stops"] == 0
+    assert converged.diagnostics["tolerance_stops"] >= 1
+    assert converged.diagnostics["tolerance_stop_correction"] < 1e-7
+    assert "met the default tolerances" in converged.diagnostics["validity_warnings"]
+    assert np.allclose(converged.trajectory["time"], default.trajectory["time"], rtol=0, atol=1e-15)
