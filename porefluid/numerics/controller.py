@@ -251,32 +251,25 @@ class Simulation:
         logger.warning("%s: %s", self.scene.name, warning)
         return (warning,)
 
-    def _round_off_warnings(self, diagnostics) -> tuple[str, ...]:
-        """A warning, logged, if steps stopped at their iteration's round-off floor, short of the tolerances."""
-        stops = diagnostics["round_off_stops"]
-        if not stops:
-            return ()
+    def _iteration_stop_warnings(self, diagnostics) -> tuple[str, ...]:
+        """Warnings, logged, for steps whose iteration stopped short of the tolerances: at its round-off floor, or
+        within the default tolerances but not the run's tighter ones in all its iterations."""
         num = self.scene.numerics
-        warning = (f"{stops} of {diagnostics['n_steps']} steps stopped at their iteration's round-off floor (relative "
-                   f"corrections up to {diagnostics['round_off_correction']:.2g}), short of numerics.closure_tolerance "
-                   f"= {num.closure_tolerance:.3g} or coupling_tolerance = {num.coupling_tolerance:.3g}: tolerances "
-                   f"below about 1e-11 buy nothing here")
-        logger.warning("%s: %s", self.scene.name, warning)
-        return (warning,)
-
-    def _tolerance_stop_warnings(self, diagnostics) -> tuple[str, ...]:
-        """A warning, logged, if steps met the default tolerances but not the run's tighter ones."""
-        stops = diagnostics["tolerance_stops"]
-        if not stops:
-            return ()
-        num = self.scene.numerics
-        warning = (f"{stops} of {diagnostics['n_steps']} steps met the default tolerances but not "
-                   f"numerics.closure_tolerance = {num.closure_tolerance:.3g} or coupling_tolerance = "
-                   f"{num.coupling_tolerance:.3g} in numerics.max_closure_iterations = {num.max_closure_iterations} "
-                   f"iterations (relative corrections up to {diagnostics['tolerance_stop_correction']:.2g}), and "
-                   f"were taken as they were")
-        logger.warning("%s: %s", self.scene.name, warning)
-        return (warning,)
+        tolerances = (f"numerics.closure_tolerance = {num.closure_tolerance:.3g} or coupling_tolerance = "
+                      f"{num.coupling_tolerance:.3g}")
+        kinds = (("round_off_stops", "round_off_correction",
+                  "stopped at their iteration's round-off floor", f"short of {tolerances}: tolerances below about "
+                  f"1e-11 buy nothing here"),
+                 ("tolerance_stops", "tolerance_stop_correction",
+                  f"met the default tolerances but not {tolerances} in numerics.max_closure_iterations = "
+                  f"{num.max_closure_iterations} iterations", "and were taken as they were"))
+        warnings = []
+        for count, correction, what, tail in kinds:
+            if diagnostics[count]:
+                warnings.append(f"{diagnostics[count]} of {diagnostics['n_steps']} steps {what} (relative "
+                                f"corrections up to {diagnostics[correction]:.2g}), {tail}")
+                logger.warning("%s: %s", self.scene.name, warnings[-1])
+        return tuple(warnings)
 
     def _result(self, trajectory, probes, snapshots, extremes, stop_time, diagnostics) -> SimulationResult:
         scene, problem = self.scene, self.problem
@@ -317,8 +310,7 @@ class Simulation:
             "time_order": scene.numerics.time_order,
             # Doubts about the result itself (porefluid.scenario.feasibility.validity_warnings), kept with it.
             "validity_warnings": " | ".join(self.feasibility.warnings + self._path_warnings(arrays)
-                                            + self._round_off_warnings(diagnostics)
-                                            + self._tolerance_stop_warnings(diagnostics))})
+                                            + self._iteration_stop_warnings(diagnostics))})
         logger.info("%s: %s after %d steps, %.3g s wall", scene.name, diagnostics["stop_reason"],
                     diagnostics["n_steps"], diagnostics["wall_time"])
         shape = (len(snapshots.times), problem.grid.n_z, problem.grid.n_r)
