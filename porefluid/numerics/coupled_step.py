@@ -37,6 +37,7 @@ from ..physics.contact import submerged_volume
 from ..physics.dilatancy import equilibrium_packing_and_slope, grain_stress, sphere_bearing_stress
 from ..scenario.schema import SCHEMA
 from .problem import DiscreteProblem, Geometry
+from .timestepping import bdf_coefficients
 
 logger = logging.getLogger(__name__)
 
@@ -99,8 +100,8 @@ MAX_ACTIVE_SET_PASSES = 12
 DEGENERATE_BAND = 10.0
 #: The modes whose factors leave the closure out (its feedback is left to the chord iteration and the mixing).
 CHORD_MODES = ("lattice", "contact")
-#: BDF2's c1 at a constant step (bdf_coefficients with a step ratio of 1), the factors' storage weight times dt.
-CONSTANT_STEP_C1 = 1.5
+#: BDF2's c1 at a constant step (3/2), the factors' storage weight times dt.
+CONSTANT_STEP_C1 = bdf_coefficients(2, 1.0)[0]
 #: Whether the lattice's factors on the step after a change of step size are the constant step's (one set of
 #: factors a step size), the step's own c1 left to the residual.
 SHARED_STEP_FACTORS = True
@@ -686,8 +687,15 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
             return (mode in CHORD_MODES and key in older_fields and key in oldest_fields
                     and bool(memory.last_step and memory.older_step))
 
+        moved = {}  # each operator's extrapolated field, made once (a new position's start reads its neighbours')
+
         def extrapolated(key):
             """The field of operator ``key`` extrapolated in time through its last three, two or one fields."""
+            if key not in moved:
+                moved[key] = _extrapolated(key)
+            return moved[key]
+
+        def _extrapolated(key):
             if mode == "lattice" and not quadratic(key):
                 # A lattice position one or two steps into the iteration: its own past is too short for the
                 # quadratic, but the other position's is not.  Neighbouring positions' fields move alike in time
@@ -855,7 +863,7 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
         patience_share = MILNE_SHARE * PATIENCE_TOLERANCES["iteration_error_share"] if shared else 0.0
         patience_u = max(tolerance_u, PATIENCE_TOLERANCES["coupling_tolerance"] * scene.impact_speed)
         patience_fields = max(num.closure_tolerance, PATIENCE_TOLERANCES["closure_tolerance"])
-        limit_u, limit_fields, field_distance = tolerance_u, num.closure_tolerance, 0.0
+        limit_u, limit_fields = tolerance_u, num.closure_tolerance
         first_changes = None  # (speed, fields): this iteration's first changes
         within_defaults = False  # whether the iteration has met the defaults' tolerances (PATIENCE_TOLERANCES)
         response, previous_correction, previous_step_u, refreshes = None, math.inf, math.inf, 0
@@ -874,6 +882,22 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
             response = memory.response
         mixer = AndersonMixer(ANDERSON_DEPTH)
         carries_closure = (closure or pin is not None) and mode not in CHORD_MODES
+
+        def meets(limit_u: float, limit_fields: float) -> bool:
+            """The stop's two tests at these limits, on the current iteration's changes (U's and, where they are
+            judged, the fields'): the changes themselves below them, or the error they leave.
+
+            The second, contracting fast (the error left below the limit already: one solve saved), only where
+            the changes measure the contraction: the lattice's chord iteration, and a stiff step whose last two
+            steps were full.  A backtracked step's change is small because it was shortened (taken as
+            contraction, it let loose_water's 5 cm probe ring for 25 steps at t = 0.2 s, 7 % above the converged
+            value), and the undrained form's per-cell Newton converges unevenly (the gas-state law was met to
+            4e-5 of its scale instead of 2e-9).
+            """
+            if change_u <= limit_u and (not fields_iterate or correction <= limit_fields):
+                return True
+            return (iteration > 1 and chord and remaining_error(change_u, previous_step_u) <= limit_u
+                    and (not fields_iterate or remaining_error(correction, previous_correction) <= limit_fields))
 
         def finished():
             # (a converged lattice iteration leaves its last state unevaluated: only its bed is read)
@@ -983,11 +1007,12 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
                          mode, iteration, correction, step_u, length,
                          norm_of(state) if state is not None and logger.isEnabledFor(logging.DEBUG) else math.nan)
             change_u = abs(length * step_u)
+            if iteration == 1:
+                # (from a quadratic start, the fields' first change is their time error's estimate)
+                first_changes = (change_u, correction)
             if time_error_share:
-                if iteration == 1:
-                    field_distance = correction
                 limit_u = max(tolerance_u, time_error_share * abs(u - u_start))
-                limit_fields = max(num.closure_tolerance, time_error_share * field_distance)
+                limit_fields = max(num.closure_tolerance, time_error_share * first_changes[1])
             if lattice_chord and iteration == 2 and exact_factors:
                 # How much the second correction leaves of the first: the contraction a first-iteration stop
                 # of the next steps is judged on.
@@ -995,12 +1020,10 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
                                       correction / previous_correction if previous_correction > 0.0 else 0.0)
                 memory.first_iteration_stops = 0
                 memory.measured_first_changes = first_changes
-            if iteration == 1:
-                first_changes = (change_u, correction)
-            if change_u <= limit_u and (not fields_iterate or correction <= limit_fields):
-                return finished()
             # (the lattice takes full steps: no line search there)
             chord = lattice_chord or (form != "undrained" and length == 1.0 and previous_length == 1.0)
+            if meets(limit_u, limit_fields):
+                return finished()
             if (iteration == 1 and lattice_chord and exact_factors and memory.contraction is not None
                     and ops.members == memory.members and memory.first_iteration_stops < FIRST_ITERATION_STOPS
                     and not grown_since_measured(first_changes, memory.measured_first_changes, fields_iterate)
@@ -1014,16 +1037,6 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
                 # The contraction is measured afresh every FIRST_ITERATION_STOPS steps and at every change
                 # of lattice interval (whose start is a neighbour's field, not an extrapolation).
                 memory.first_iteration_stops += 1
-                return finished()
-            if (iteration > 1 and chord
-                    and remaining_error(change_u, previous_step_u) <= limit_u
-                    and (not fields_iterate or remaining_error(correction, previous_correction) <= limit_fields)):
-                # Contracting fast: the error left is below the tolerance already (one solve saved).  Only
-                # where the changes measure the contraction: the lattice's chord iteration, and a stiff
-                # step whose last two steps were full.  A backtracked step's change is small because it was
-                # shortened (taken as contraction, it let loose_water's 5 cm probe ring for 25 steps at
-                # t = 0.2 s, 7 % above the converged value), and the undrained form's per-cell Newton
-                # converges unevenly (the gas-state law was met to 4e-5 of its scale instead of 2e-9).
                 return finished()
             if (lattice_chord and iteration > 2 and correction <= ROUND_OFF_FLOOR
                     and correction > SLOW_CONTRACTION * previous_correction
@@ -1039,11 +1052,8 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
                 # Whether the iteration has come within the defaults' tolerances (PATIENCE_TOLERANCES) yet, by
                 # either of the stop's tests above: where the default run would have stopped.  (With the defaults'
                 # own tolerances those tests are the stop's, and this never holds: the step has returned.)
-                within_u = max(patience_u, patience_share * abs(u - u_start), limit_u)
-                within_fields = max(patience_fields, patience_share * first_changes[1], limit_fields)
-                within_defaults = (change_u <= within_u and (not fields_iterate or correction <= within_fields)) or (
-                    iteration > 1 and chord and remaining_error(change_u, previous_step_u) <= within_u
-                    and (not fields_iterate or remaining_error(correction, previous_correction) <= within_fields))
+                within_defaults = meets(max(patience_u, patience_share * abs(u - u_start), limit_u),
+                                        max(patience_fields, patience_share * first_changes[1], limit_fields))
             if closure and mode in CHORD_MODES and iteration >= LATTICE_PATIENCE and (
                     not within_defaults or iteration >= PATIENCE_EXTENSION * LATTICE_PATIENCE):
                 # Too stiff for the lattice's factors: the closure must be in them.  Unless the iteration has come
