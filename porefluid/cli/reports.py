@@ -1,4 +1,4 @@
-"""``porefluid report accuracy|stability``: the verification reports of :mod:`porefluid.reports`."""
+"""``porefluid report accuracy|stability|iteration``: the verification reports of :mod:`porefluid.reports`."""
 
 from __future__ import annotations
 
@@ -11,11 +11,13 @@ from .progress import multi_progress
 
 
 def add_command(subparsers, name: str) -> None:
-    """Add ``porefluid report {accuracy,stability} [--quick] [--force] [--quiet]``."""
-    p = subparsers.add_parser(name, help="accuracy (error against cost) or stability (extreme scenes) report",
+    """Add ``porefluid report {accuracy,stability,iteration} [--quick] [--force] [--quiet]``."""
+    p = subparsers.add_parser(name, help="accuracy (error against cost), stability (extreme scenes) or "
+                                         "iteration (its error against the time error) report",
                               description="Run a verification report. Each run is kept in OUTPUT_DIR/runs and "
                                           "reused the next time (--force runs everything again).")
-    p.add_argument("kind", choices=("accuracy", "stability"), help="which report")
+    p.add_argument("kind", choices=("accuracy", "stability", "iteration"),
+                   help="which report (iteration: the stability grid's scenes, each run three ways)")
     p.add_argument("--quick", action="store_true",
                    help="coarser ladders / grid: a few minutes (what CI runs)")
     p.add_argument("--output-dir", default=str(DEFAULT_OUTPUT), help="folder of the tables and figure")
@@ -28,7 +30,7 @@ def add_command(subparsers, name: str) -> None:
     p.add_argument("--undrained", default="scenarios/powder50_air_vacuum.toml",
                    help="accuracy: the C >> 1 scene (undrained against transient)")
     p.add_argument("-j", "--jobs", type=int, default=None,
-                   help="stability: scenes judged at once, in as many processes (default: all cores); the "
+                   help="stability, iteration: scenes judged at once, in as many processes (default: all cores); the "
                         "accuracy report runs one at a time, since it measures the runs' wall time")
     p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
                    help="override a key in every scene of the report, e.g. --set model.preset='\"paper\"' for "
@@ -57,9 +59,10 @@ def _cmd_report(args) -> int:
         plan = accuracy.QUICK_PLAN if args.quick else accuracy.FULL_PLAN
         total = accuracy.planned_runs(scenes[0], scenes[2], plan)
     else:
-        from ..reports import stability
+        from ..reports import iteration, stability
 
-        design = stability.design(STABILITY_CELLS["quick" if args.quick else "full"], args.set)
+        cells = STABILITY_CELLS["quick" if args.quick else "full"]
+        design = stability.design(cells, args.set)
         total = len(design)
     with multi_progress(f"report {args.kind}", total, quiet, unit="run") as display:
         runs = ReportRuns(folder=out / "runs", force=args.force, total=total,
@@ -70,15 +73,16 @@ def _cmd_report(args) -> int:
         if args.kind == "accuracy":
             report = accuracy.accuracy_report(*scenes, plan=plan, runs=runs)
         else:
-            report = stability.stability_report(STABILITY_CELLS["quick" if args.quick else "full"], design, runs,
-                                                workers=args.jobs or os.cpu_count() or 1)
+            judge = stability.stability_report if args.kind == "stability" else iteration.iteration_report
+            report = judge(cells, design, runs, workers=args.jobs or os.cpu_count() or 1)
     if args.kind == "accuracy":
         print(accuracy.render_text(report))
         paths = accuracy.write_outputs(report, out)
         failed = 0
     else:
-        print(stability.render_text(report))
-        paths = stability.write_outputs(report, out)
+        module = stability if args.kind == "stability" else iteration
+        print(module.render_text(report))
+        paths = module.write_outputs(report, out)
         failed = len(report.outcomes) - report.n_passed
     if runs.reused:
         print(f"{runs.reused} of {total} runs reused from {out / 'runs'} (--force runs them again)")

@@ -78,8 +78,8 @@ PATIENCE_EXTENSION = 3
 #: exhaust the lattice's patience and switch the step to the nearest position's factor, another discretisation
 #: (at D/48 with closure_tolerance = 1e-14, 683 of 794 steps, and the max deceleration 5.6 % higher).
 ROUND_OFF_FLOOR = 1e-10
-#: Steps in a row the lattice's iteration may stop after its first correction, judged on the contraction last
-#: measured, before a step iterates twice again to measure it afresh.
+#: Steps in a row the lattice's iteration may stop after its first correction, judged on the larger of the last
+#: two measured contractions, before a step iterates twice again to measure it afresh.
 FIRST_ITERATION_STOPS = 8
 #: A first-iteration stop is refused once the step's first change (of U, or of the fields) has grown to more than
 #: this many times the first change of the step that measured the contraction: the iteration has slowed since, and
@@ -164,9 +164,10 @@ class SolverMemory:
     refreshes: int = 0             # factors made with the closure's diagonal, over the run
     stiff_steps: int = 0           # steps whose closure needed its diagonal in the factors
     steps_since_stiff: int = 0
-    contraction: tuple | None = None  # (speed, fields): the last lattice step's measured contraction
+    contraction: tuple | None = None  # (speed, fields): the larger of the last two measured contractions
     first_iteration_stops: int = 0    # steps in a row stopped on it since it was measured
     measured_first_changes: tuple | None = None  # (speed, fields): the first changes of the step that measured it
+    last_measured_contraction: tuple | None = None  # (speed, fields): as measured, the last time
     stiff_contact: bool = False       # a first contact's closure was too stiff for factors without it
     round_off_stops: int = 0          # steps whose chord iteration stopped at its round-off floor
     round_off_correction: float = 0.0  # the largest relative field correction such a stop left
@@ -1015,9 +1016,16 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
                 limit_fields = max(num.closure_tolerance, time_error_share * first_changes[1])
             if lattice_chord and iteration == 2 and exact_factors:
                 # How much the second correction leaves of the first: the contraction a first-iteration stop
-                # of the next steps is judged on.
-                memory.contraction = (change_u / previous_step_u if previous_step_u > 0.0 else 0.0,
-                                      correction / previous_correction if previous_correction > 0.0 else 0.0)
+                # of the next steps is judged on, the larger of this step's and the last measured one's.  The
+                # contraction moves within a lattice interval (the interpolation weight moves), and one step's
+                # can be the smallest of its interval: the stability report's const C~1e-9 dense at D/16
+                # measured 0.006 and then, had its three stops iterated, 0.034, 0.066 and 0.097; those stops left
+                # the contact pressure twice its local time error off (porefluid report iteration).
+                measured = (change_u / previous_step_u if previous_step_u > 0.0 else 0.0,
+                            correction / previous_correction if previous_correction > 0.0 else 0.0)
+                last = memory.last_measured_contraction or measured
+                memory.contraction = (max(measured[0], last[0]), max(measured[1], last[1]))
+                memory.last_measured_contraction = measured
                 memory.first_iteration_stops = 0
                 memory.measured_first_changes = first_changes
             # (the lattice takes full steps: no line search there)
@@ -1030,7 +1038,7 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
                     and first_iteration_error(change_u, memory.contraction[0]) <= limit_u
                     and (not fields_iterate
                          or first_iteration_error(correction, memory.contraction[1]) <= limit_fields)):
-                # The error left after one correction, from the contraction the last measured step had (the
+                # The error left after one correction, from the larger of the last two measured contractions (the
                 # first iteration's stopping test of Radau IIA codes; Hairer & Wanner, Solving ODEs II, IV.8):
                 # where the closure's feedback is weak (a gas at low pressure: the second correction is 1e-6
                 # of the first) the second iteration only confirms the first, at the cost of two solves.

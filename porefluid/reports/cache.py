@@ -114,34 +114,62 @@ class ReportRuns:
         self._done(label or scenario.name, "done", measurement.wall_time)
         return measurement
 
-    # ------------------------------------------------------------------ stability: verdicts
-    def judged(self, scene, run: Callable):
-        """``run(scene, progress)`` -> a :class:`~porefluid.reports.stability.StabilityOutcome`, or its kept copy."""
-        outcome = self.kept_verdict(scene)
+    # ------------------------------------------------------------------ stability, iteration: verdicts
+    def judged(self, scene, run: Callable, kind: str = "stability"):
+        """``run(scene, progress)`` -> a verdict of the report ``kind`` (:data:`VERDICT_KINDS`), or its kept copy."""
+        outcome = self.kept_verdict(scene, kind)
         if outcome is None:
-            outcome = self.keep_verdict(scene, run(scene, self._progress_of(scene.label)))
+            outcome = self.keep_verdict(scene, run(scene, self._progress_of(scene.label)), kind)
         return outcome
 
-    def _verdict_path(self, scene) -> Path | None:
-        from .stability import CRITERIA_VERSION
+    def judge_all(self, scenes: list, run: Callable, kind: str = "stability", workers: int = 1) -> list:
+        """Every scene's verdict (kept, or ``run(scene, progress)``), in order.
 
-        digest = run_digest(scene.scenario, judged="stability", constant_speed=scene.constant_speed,
-                            criteria=CRITERIA_VERSION)
-        return self._path("stability", scene.label, digest, ".json")
+        ``workers`` > 1 judges the scenes that have no kept verdict in as many spawned processes (each run pins
+        its BLAS to one thread); the verdicts are the same, and each is kept as it arrives, so an interrupted
+        report resumes from them.  The scenes' progress fractions are not reported then, only their ends.
+        """
+        self.total = self.total or len(scenes)
+        if workers <= 1:
+            return [self.judged(scene, run, kind) for scene in scenes]
+        outcomes = {k: self.kept_verdict(scene, kind) for k, scene in enumerate(scenes)}
+        missing = [k for k, outcome in outcomes.items() if outcome is None]
+        if missing:
+            import multiprocessing
 
-    def kept_verdict(self, scene):
-        """The kept :class:`~porefluid.reports.stability.StabilityOutcome` of a scene (counted as reused), or None."""
-        from .stability import StabilityOutcome
+            context = multiprocessing.get_context("spawn")
+            pool = context.Pool(min(workers, len(missing)), initializer=_worker_init,
+                                initargs=(logging.getLogger("porefluid").getEffectiveLevel(),))
+            try:
+                for k, outcome in pool.imap_unordered(_judge_one, [(k, scenes[k], run) for k in missing]):
+                    outcomes[k] = self.keep_verdict(scenes[k], outcome, kind)
+                pool.close()
+            except BaseException:
+                # Ctrl-C (the workers ignore it) or a failure: the running scenes are dropped, not waited for;
+                # the verdicts kept so far stay, and the next report starts from them.
+                pool.terminate()
+                raise
+            finally:
+                pool.join()
+        return [outcomes[k] for k in range(len(scenes))]
 
-        path = self._verdict_path(scene)
+    def _verdict_path(self, scene, kind: str) -> Path | None:
+        _, version = VERDICT_KINDS[kind]()
+        digest = run_digest(scene.scenario, judged=kind, constant_speed=scene.constant_speed, criteria=version)
+        return self._path(kind, scene.label, digest, ".json")
+
+    def kept_verdict(self, scene, kind: str = "stability"):
+        """The kept verdict of a scene in the report ``kind`` (counted as reused), or None."""
+        path = self._verdict_path(scene, kind)
         if path is None or self.force or not path.is_file():
             return None
+        outcome_type, _ = VERDICT_KINDS[kind]()
         try:
             data = json.loads(path.read_text(encoding="utf-8"))
             if data.get("format") == FORMAT:
-                outcome = StabilityOutcome(scene, checks={k: tuple(v) for k, v in data["checks"].items()},
-                                           reason=data["reason"], diagnostics=data["diagnostics"],
-                                           summary=data["summary"], wall_time=data["wall_time"])
+                outcome = outcome_type(scene, checks={k: tuple(v) for k, v in data["checks"].items()},
+                                       reason=data["reason"], diagnostics=data["diagnostics"],
+                                       summary=data["summary"], wall_time=data["wall_time"])
                 self.reused += 1
                 self._done(scene.label, "skipped", outcome.wall_time)
                 return outcome
@@ -149,9 +177,9 @@ class ReportRuns:
             logger.warning("%s: unreadable, the scene runs again", path)
         return None
 
-    def keep_verdict(self, scene, outcome):
+    def keep_verdict(self, scene, outcome, kind: str = "stability"):
         """Write a scene's new verdict atomically (when a folder is set), report it, and return it."""
-        path = self._verdict_path(scene)
+        path = self._verdict_path(scene, kind)
         if path is not None:
             data = {"format": FORMAT, "label": scene.label, "checks": outcome.checks, "reason": outcome.reason,
                     "diagnostics": outcome.diagnostics, "summary": outcome.summary, "wall_time": outcome.wall_time}
@@ -159,6 +187,36 @@ class ReportRuns:
                 temporary.write_text(json.dumps(data, default=_plain), encoding="utf-8")
         self._done(scene.label, "done" if outcome.passed else "failed", outcome.wall_time)
         return outcome
+
+
+def _stability_kind():
+    from .stability import CRITERIA_VERSION, StabilityOutcome
+
+    return StabilityOutcome, CRITERIA_VERSION
+
+
+def _iteration_kind():
+    from .iteration import CRITERIA_VERSION, IterationOutcome
+
+    return IterationOutcome, CRITERIA_VERSION
+
+
+#: The reports whose verdicts are kept: kind -> () -> (the verdict's class, its criteria's version).  The kind
+#: is in each kept file's name and digest, so that the reports' verdicts of one scene are told apart.
+VERDICT_KINDS = {"stability": _stability_kind, "iteration": _iteration_kind}
+
+
+def _worker_init(log_level: int) -> None:
+    """A report's worker: Ctrl-C is the parent's to handle, and it logs at the parent's level."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    logging.getLogger("porefluid").setLevel(log_level)
+
+
+def _judge_one(job):
+    k, scene, run = job
+    return k, run(scene, None)
 
 
 # ---------------------------------------------------------------------- measurement files

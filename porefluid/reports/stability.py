@@ -664,50 +664,14 @@ def stability_report(cells_per_diameter: int = 16, scenes: list[StabilityScene] 
 
     ``runs``: a :class:`~porefluid.reports.cache.ReportRuns` that keeps each
     verdict and reuses it next time, and reports progress (default: neither).
-    ``workers`` > 1 judges the scenes that have no kept verdict in as many spawned processes (each run pins
-    its BLAS to one thread); the verdicts are the same, and each is kept as it arrives, so an interrupted
-    report resumes from them.  The scenes' progress fractions are not reported then, only their ends.
+    ``workers`` > 1 judges the scenes that have no kept verdict in as many spawned processes
+    (:meth:`~porefluid.reports.cache.ReportRuns.judge_all`); the verdicts are the same.
     """
     from .cache import ReportRuns
 
     scenes = design(cells_per_diameter) if scenes is None else scenes
     runs = runs or ReportRuns()
-    runs.total = runs.total or len(scenes)
-    if workers <= 1:
-        return StabilityReport([runs.judged(s, run_scene) for s in scenes], cells_per_diameter)
-    outcomes = {k: runs.kept_verdict(s) for k, s in enumerate(scenes)}
-    missing = [k for k, outcome in outcomes.items() if outcome is None]
-    if missing:
-        import multiprocessing
-
-        context = multiprocessing.get_context("spawn")
-        pool = context.Pool(min(workers, len(missing)), initializer=_worker_init,
-                            initargs=(logging.getLogger("porefluid").getEffectiveLevel(),))
-        try:
-            for k, outcome in pool.imap_unordered(_judge_one, [(k, scenes[k]) for k in missing]):
-                outcomes[k] = runs.keep_verdict(scenes[k], outcome)
-            pool.close()
-        except BaseException:
-            # Ctrl-C (the workers ignore it) or a failure: the running scenes are dropped, not waited for; the
-            # verdicts kept so far stay, and the next report starts from them.
-            pool.terminate()
-            raise
-        finally:
-            pool.join()
-    return StabilityReport([outcomes[k] for k in range(len(scenes))], cells_per_diameter)
-
-
-def _worker_init(log_level: int) -> None:
-    """A report's worker: Ctrl-C is the parent's to handle, and it logs at the parent's level."""
-    import signal
-
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    logging.getLogger("porefluid").setLevel(log_level)
-
-
-def _judge_one(job):
-    k, scene = job
-    return k, run_scene(scene)
+    return StabilityReport(runs.judge_all(scenes, run_scene, "stability", workers), cells_per_diameter)
 
 
 # --------------------------------------------------------------------------- output
@@ -731,11 +695,18 @@ def summary_line(report: StabilityReport) -> str:
 
 
 def render_text(report: StabilityReport) -> str:
-    lines = [text_table(TABLE_COLUMNS, report.rows()), "", summary_line(report)]
-    for o in report.outcomes:
-        if not o.passed:
-            lines.append(f"  FAIL {o.scene.label}: {o.reason}")
-    return "\n".join(lines)
+    return "\n".join([text_table(TABLE_COLUMNS, report.rows()), "", summary_line(report)] + failure_lines(report))
+
+
+def failure_lines(report: StabilityReport) -> list[str]:
+    """A line for each scene that fails, with why (the text output's end)."""
+    return [f"  FAIL {o.scene.label}: {o.reason}" for o in report.outcomes if not o.passed]
+
+
+def failure_section(report: StabilityReport) -> list[str]:
+    """The Markdown output's list of the scenes that fail, with why (none: nothing)."""
+    failed = [o for o in report.outcomes if not o.passed]
+    return ["## Failures", ""] + [f"* {o.scene.label}: {o.reason}" for o in failed] + [""] if failed else []
 
 
 def write_outputs(report: StabilityReport, directory: str | Path) -> dict[str, Path]:
@@ -744,9 +715,7 @@ def write_outputs(report: StabilityReport, directory: str | Path) -> dict[str, P
     directory.mkdir(parents=True, exist_ok=True)
     paths = {"csv": write_csv(directory / "stability.csv", CSV_COLUMNS, report.rows(), digits=None)}
     md = ["# Stability report", "", summary_line(report), "", markdown_table(TABLE_COLUMNS, report.rows()), ""]
-    failed = [o for o in report.outcomes if not o.passed]
-    if failed:
-        md += ["## Failures", ""] + [f"* {o.scene.label}: {o.reason}" for o in failed] + [""]
+    md += failure_section(report)
     md += ["## Criteria", "", SCENE_SET.strip(), "",
            "A scene passes when it meets every criterion; the table also reports the time step the "
            "controller chose (largest allowed, smallest used, number of steps).", ""]

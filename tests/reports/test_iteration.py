@@ -1,0 +1,102 @@
+"""porefluid.reports.iteration: its measures on synthetic histories, its verdicts kept apart from the stability
+report's, and the quick grid (``porefluid report iteration --quick``)."""
+
+import csv
+import math
+
+import numpy as np
+import pytest
+
+from porefluid.cli.main import main
+from porefluid.reports import iteration, stability
+from porefluid.reports.cache import ReportRuns
+
+TIME = np.linspace(0.0, 1.0, 201)
+
+
+def histories(time_error, iteration_error, exact=None):
+    """(converged, half step, default) of a history with these time and iteration errors."""
+    exact = np.sin(3.0 * TIME) if exact is None else exact
+    return exact, (TIME, exact + 0.75 * time_error), (TIME, exact + iteration_error)
+
+
+def test_a_share_of_a_smooth_time_error_is_measured_as_that_share():
+    # The converged run's time error is 4/3 of its distance from the half-step run (BDF2's order 2).
+    time_error = 1e-3 * np.cos(2.0 * TIME) + 2e-3
+    shared, local, _ = iteration.history_errors(TIME, *histories(time_error, 0.05 * time_error))
+    assert shared == pytest.approx(0.05, rel=1e-9)
+    assert local == pytest.approx(0.05, rel=1e-9)
+
+
+def test_one_step_far_off_is_seen_locally_though_the_run_s_largest_error_is_small():
+    time_error = 1e-3 * np.exp(-20.0 * TIME)  # large at the start, small at the end
+    iteration_error = np.zeros_like(TIME)
+    iteration_error[180] = 3.0 * time_error[175]
+    shared, local, worst = iteration.history_errors(TIME, *histories(time_error, iteration_error))
+    assert shared < iteration.PROMISED_SHARE  # globally a small share ...
+    assert worst == 180 and local == pytest.approx(3.0, rel=1e-9)  # ... locally three time errors
+
+
+def test_a_history_without_time_error_is_not_judged():
+    flat = np.full_like(TIME, 2.0)
+    assert all(math.isnan(x) for x in iteration.history_errors(TIME, *histories(0.0 * TIME, 1e-20, flat))[:2])
+
+
+def test_time_grids_that_part_are_told_from_the_step_where_they_part():
+    same = np.arange(10) * 0.1
+    assert math.isnan(iteration.first_difference(same, same.copy()))
+    other = same.copy()
+    other[6:] += 0.05  # the step from t = 0.5 was halved in one run only
+    assert iteration.first_difference(same, other) == pytest.approx(0.5)
+    assert iteration.first_difference(same, same[:8]) == pytest.approx(0.7)
+
+
+def test_iteration_verdicts_are_kept_apart_from_the_stability_report_s(tmp_path):
+    scene = stability.design(16)[0]
+    checks = {"completed": (True, 0.0), "contact_pressure_global": (True, 0.01)}
+    runs = ReportRuns(folder=tmp_path)
+    runs.keep_verdict(scene, iteration.IterationOutcome(scene, checks=checks, wall_time=1.0), "iteration")
+    assert runs.kept_verdict(scene, "stability") is None
+    kept = ReportRuns(folder=tmp_path).kept_verdict(scene, "iteration")
+    assert isinstance(kept, iteration.IterationOutcome) and kept.checks == checks
+    assert [p.name.split("-")[0] for p in tmp_path.iterdir()] == ["iteration"]
+
+
+def test_a_failing_scene_is_listed_and_exits_with_status_one(tmp_path, capsys, monkeypatch):
+    scene = stability.design(16)[0]
+    failing = iteration.IterationOutcome(scene, checks={"completed": (True, 0.0),
+                                                        "contact_pressure_global": (False, 0.3)},
+                                         reason="contact_pressure: 0.3 of the largest time error")
+    monkeypatch.setattr(iteration, "iteration_report",
+                        lambda *args, **kwargs: iteration.IterationReport([failing], 16))
+    code = main(["report", "iteration", "--quick", "--output-dir", str(tmp_path)])
+    printed = capsys.readouterr().out
+    assert code == 1
+    assert "0/1 scenes pass" in printed and "FAIL base: contact_pressure: 0.3 of the largest time error" in printed
+    assert (tmp_path / "iteration.csv").exists() and "## Criteria" in (tmp_path / "iteration.md").read_text()
+
+
+#: The quick grid's scene whose converged run halves a step the default run does not: a stiff step whose
+#: iteration cycles where the grains lose contact (its line search and the closure's kink), at t = 13.5 ms in the
+#: converged run and 17.7 ms in the default one.  From there the two runs go on from different times, and the
+#: contact pressure differs by where the nearest lattice position changes (1.5 Pa jumps), not by the iteration.
+DIFFERENT_TIME_STEPS = {"air P0=101325 dphi=-0.05"}
+
+
+@pytest.mark.slow
+def test_the_quick_grid_s_iteration_leaves_at_most_a_tenth_of_its_time_error(tmp_path, capsys):
+    """Every scene of the quick grid (47 at D/16, three runs each) meets the criteria, but the one whose runs
+    part in time (above), which fails on that and says so."""
+    code = main(["report", "iteration", "--quick", "--output-dir", str(tmp_path)])
+    printed = capsys.readouterr().out
+    rows = list(csv.DictReader((tmp_path / "iteration.csv").open()))
+    failures = {r["scene"]: r["failed"] for r in rows if r["pass"] != "True"}
+    assert set(failures) == DIFFERENT_TIME_STEPS, failures
+    assert all("same_time_steps" in failed.split(",") for failed in failures.values())
+    assert code == 1 and f"{len(rows) - len(failures)}/{len(rows)} scenes pass" in printed
+    passing = [r for r in rows if r["pass"] == "True"]
+    # Measured: at most 2.2e-4 of the time error in the speed, 2.6e-4 in the penetration and 2.2e-2 in the
+    # contact pressure (beside the scene above); locally 0.025, 0.0092 and 0.87 (const air 1 atm loose).
+    for column in ("speed_global", "penetration_global", "contact_pressure_global"):
+        values = [float(r[column]) for r in passing if r[column] != "nan"]
+        assert len(values) >= 40 and max(values) <= iteration.PROMISED_SHARE, column
