@@ -47,8 +47,15 @@ LOCAL_HALF_WINDOW = 5
 ROUND_OFF = 1e-12
 #: The histories judged: the name in the result's trajectory, and in the table.
 HISTORIES = {"velocity": "speed", "penetration": "penetration", "contact_pressure": "contact_pressure"}
+#: The default tolerance each history's iteration stops at where its share of the time error is smaller (relative
+#: to the history's largest value): the speed's (and so the penetration's) numerics.coupling_tolerance, the
+#: pressure's numerics.closure_tolerance.  The iteration is not asked for less, so an error below it is not
+#: judged against a time error smaller still (late in a run the time error can fall to 1e-8 of the scale).
+TOLERANCES = {"velocity": SCHEMA["numerics"]["coupling_tolerance"].default,
+              "penetration": SCHEMA["numerics"]["coupling_tolerance"].default,
+              "contact_pressure": SCHEMA["numerics"]["closure_tolerance"].default}
 #: Bump when a criterion changes: kept verdicts of another version are judged again.
-CRITERIA_VERSION = 1
+CRITERIA_VERSION = 2
 
 #: What each criterion requires, and why (rendered into iteration.md).
 CRITERIA = {
@@ -61,16 +68,21 @@ CRITERIA = {
               "(numerics.iteration_error_share) of the largest time error: what the default run's stop promises.",
     "local": f"for each history, at every step the iteration's error is at most the largest time error of the "
              f"{2 * LOCAL_HALF_WINDOW + 1} steps around it: a stop judged on an estimate that is out of date "
-             "can leave a few steps far off while the run's largest error stays small.",
+             "can leave a few steps far off while the run's largest error stays small.  Both are judged against "
+             "at least the default tolerance the iteration stops at, times the history's largest value "
+             "(coupling_tolerance for the speed and the penetration, closure_tolerance for the contact "
+             "pressure): it is not asked for less.",
 }
 
 
 def history_errors(time_points: np.ndarray, converged: np.ndarray, half_step: tuple[np.ndarray, np.ndarray],
-                   default: tuple[np.ndarray, np.ndarray]) -> tuple[float, float, int]:
+                   default: tuple[np.ndarray, np.ndarray], tolerance: float = 0.0) -> tuple[float, float, int]:
     """(global share, local ratio, the step of the local ratio) of one history.
 
     ``converged``: the converged run's history at ``time_points``; ``half_step`` and ``default``: (time, history)
-    of the other two runs, interpolated onto ``time_points``.  NaN figures where the history has no time error.
+    of the other two runs, interpolated onto ``time_points``; ``tolerance``: the iteration's relative tolerance,
+    times the history's largest value the least error it is judged against.  NaN figures where the history has no
+    time error.
     """
     time_errors = 4.0 / 3.0 * np.abs(np.interp(time_points, *half_step) - converged)
     iteration_errors = np.abs(np.interp(time_points, *default) - converged)
@@ -78,10 +90,11 @@ def history_errors(time_points: np.ndarray, converged: np.ndarray, half_step: tu
     if not largest > ROUND_OFF * float(np.max(np.abs(converged), initial=0.0)):
         return math.nan, math.nan, -1
     n, w = len(time_points), LOCAL_HALF_WINDOW
+    floor = max(tolerance * float(np.max(np.abs(converged))), 1e-300 * largest)
     local_time_errors = np.array([time_errors[max(i - w, 0):i + w + 1].max() for i in range(n)])
-    local = iteration_errors / np.maximum(local_time_errors, 1e-300 * largest)
+    local = iteration_errors / np.maximum(local_time_errors, floor)
     worst = int(np.argmax(local))
-    return float(np.max(iteration_errors)) / largest, float(local[worst]), worst
+    return float(np.max(iteration_errors)) / max(largest, floor), float(local[worst]), worst
 
 
 def first_difference(times: np.ndarray, other_times: np.ndarray) -> float:
@@ -156,7 +169,7 @@ def run_scene(scene: StabilityScene, progress=None) -> IterationOutcome:
             continue  # (prescribed: no time error, and no iteration)
         shared, local, worst = history_errors(
             time_points, converged.trajectory[history], (half_step.trajectory["time"], half_step.trajectory[history]),
-            (default.trajectory["time"], default.trajectory[history]))
+            (default.trajectory["time"], default.trajectory[history]), TOLERANCES[history])
         if math.isnan(shared):
             continue
         outcome.checks[f"{history}_global"] = (shared <= PROMISED_SHARE, shared)

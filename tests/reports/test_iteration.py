@@ -37,6 +37,19 @@ def test_one_step_far_off_is_seen_locally_though_the_run_s_largest_error_is_smal
     assert worst == 180 and local == pytest.approx(3.0, rel=1e-9)  # ... locally three time errors
 
 
+def test_an_error_below_the_iteration_s_tolerance_is_not_judged_against_a_smaller_time_error():
+    # Late in a run the time error can fall below the tolerance the iteration stops at: 1e-9 of the scale here,
+    # against an iteration error of 5e-8 and a tolerance of 1e-7.
+    exact = np.sin(3.0 * TIME) + 2.0
+    time_error, iteration_error = np.full_like(TIME, 1e-9), np.full_like(TIME, 5e-8)
+    shared, local, _ = iteration.history_errors(TIME, *histories(time_error, iteration_error, exact))
+    assert local == pytest.approx(50.0, rel=1e-6)  # without the tolerance: 50 local time errors
+    shared, local, _ = iteration.history_errors(TIME, *histories(time_error, iteration_error, exact), tolerance=1e-7)
+    scale = np.max(np.abs(exact))
+    assert local == pytest.approx(5e-8 / (1e-7 * scale), rel=1e-6) and local < 1.0
+    assert shared == pytest.approx(local, rel=1e-6)
+
+
 def test_a_history_without_time_error_is_not_judged():
     flat = np.full_like(TIME, 2.0)
     assert all(math.isnan(x) for x in iteration.history_errors(TIME, *histories(0.0 * TIME, 1e-20, flat))[:2])
