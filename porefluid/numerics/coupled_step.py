@@ -48,8 +48,6 @@ PACKING_TOLERANCE = 1e-14
 #: factorisation costs some 30-60 triangular solves (6k-20k cells), a contraction of 0.5 with Anderson mixing
 #: about one solve a decade more than fresh factors: refreshing any sooner costs more than it saves.
 SLOW_CONTRACTION = 0.5
-#: Fresh factors a step may ask for before the iteration gives up.
-MAX_REFRESHES = 8
 #: Halvings of a Newton step the backtracking tries.
 LINE_SEARCH_HALVINGS = 8
 #: Iterates the Anderson mixing remembers.
@@ -867,7 +865,7 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
         limit_u, limit_fields = tolerance_u, num.closure_tolerance
         first_changes = None  # (speed, fields): this iteration's first changes
         within_defaults = False  # whether the iteration has met the defaults' tolerances (PATIENCE_TOLERANCES)
-        response, previous_correction, previous_step_u, refreshes = None, math.inf, math.inf, 0
+        response, previous_correction, previous_step_u = None, math.inf, math.inf
         previous_length = 1.0
         def response_key():
             # (the contact mode's operator moves with the sphere, continuously: its last response is its own)
@@ -1069,10 +1067,14 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
                 # default run would have stopped, rather than change the discretisation.
                 return None
             slow = iteration > 1 and correction > SLOW_CONTRACTION * previous_correction
-            if slow and carries_closure and refreshes < MAX_REFRESHES:
-                # The closure has moved on since the factor was made: rebuild it with its current diagonal.
+            if slow and carries_closure:
+                # The closure has moved on since the factor was made: rebuild it with its current diagonal, as
+                # often as the iteration slows (numerics.max_closure_iterations bounds the factorisations).  Capped
+                # at 8 a step, the stability report's air P0=101325 dphi=-0.05 at D/16 cycled on its stale factor
+                # for the rest of its 60 iterations (its line search shortening every step to 1/256) and halved the
+                # step, at t = 13.5 ms in the converged run and 17.7 ms in the default one, so the two runs parted
+                # in time (porefluid report iteration --quick); uncapped, every step of both converges.
                 ops.refresh(stiffness)
-                refreshes += 1
                 response = None
                 mixer = AndersonMixer(ANDERSON_DEPTH)  # a new map: its old iterates say nothing of it
             previous_correction, previous_step_u, previous_length = correction, change_u, length

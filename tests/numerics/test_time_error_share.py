@@ -28,7 +28,12 @@ from porefluid.reports.stability import design
 #: * const C~1e-9 dense (D/16): the contraction moves within a lattice interval, and first-iteration stops judged
 #:   on the one a step measured at 0.006 (the next three steps' were 0.034, 0.066 and 0.097) left the contact
 #:   pressure 2 local time errors off; a stop is now judged on the larger of the last two measured contractions.
-SCENES = [(32, "dphi=+0"), (32, "const C~1e-9 dense"), (32, "dphi=-0.005"), (16, "const C~1e-9 dense")]
+#: * air P0=101325 dphi=-0.05 (D/16): with a stiff step's fresh factors capped at 8, a stiff step's iteration
+#:   cycled on its stale factor to its 60 iterations and was halved, in the converged run at t = 13.5 ms and in the
+#:   default one at 17.7 ms: the two runs parted in time (0.15 of the largest time error in the contact pressure,
+#:   2.2 local time errors); uncapped, neither halves a step.
+SCENES = [(32, "dphi=+0"), (32, "const C~1e-9 dense"), (32, "dphi=-0.005"), (16, "const C~1e-9 dense"),
+          (16, "air P0=101325 dphi=-0.05")]
 
 
 @pytest.mark.parametrize("cells, label", SCENES)
@@ -40,9 +45,10 @@ def test_the_share_of_the_time_error_holds_where_its_estimate_was_wrong(cells, l
     # (the reason gives the shares, so that a run of this file on an older commit says how far it was)
     assert outcome.passed, outcome.reason
     assert outcome.diagnostics["stiff_steps"] == outcome.diagnostics["converged_stiff_steps"]
+    assert outcome.diagnostics["rejected_steps"] == 0
     # Measured (this commit): dphi=+0 4.0e-3 of the time error in the speed and 5.6e-2 in the contact pressure
     # (local 0.044 and 0.15); const C~1e-9 dense 2.0e-2 at D/32 (local 0.28) and 2.2e-2 at D/16 (local 0.29);
-    # dphi=-0.005 6.3e-5 and 5.1e-6.
+    # dphi=-0.005 6.3e-5 and 5.1e-6; air P0=101325 dphi=-0.05 7.4e-3 and 2.4e-4 (local 0.053).
     assert outcome.checks["contact_pressure_global"][1] < iteration.PROMISED_SHARE
 
 
@@ -71,20 +77,23 @@ def test_a_first_iteration_stop_is_judged_on_the_larger_of_two_contractions():
 
 
 @pytest.mark.slow
-def test_a_converged_run_keeps_the_default_runs_time_steps():
+@pytest.mark.parametrize("cells, label", [(48, "dphi=-0.05"), (16, "air P0=101325 dphi=-0.05")])
+def test_a_converged_run_keeps_the_default_runs_time_steps(cells, label):
     """A step whose iteration meets the default tolerances but not a run's tighter ones in
     numerics.max_closure_iterations is taken as it is, counted and said, not halved: halving it changed the time
     grid where the default run's did not (the stability report's dphi=-0.05 at D/48: 11 halvings and 430 steps
-    against 9 and 429, the contact pressure 2.2 time errors from the default run's)."""
-    scenario = next(s for s in design(48) if s.label == "dphi=-0.05").scenario
+    against 9 and 429, the contact pressure 2.2 time errors from the default run's).  Since a slow stiff step
+    refreshes its factor as often as it slows, that scene's converged run meets its own tolerances at every step;
+    air P0=101325 dphi=-0.05 at D/16 has such a step (relative corrections up to 3.6e-5 at its 60th iteration,
+    contracting fast enough that the error left is within the defaults')."""
+    scenario = next(s for s in design(cells) if s.label == label).scenario
     default = Simulation(scenario).run()
     converged = Simulation(scenario.with_values(numerics=iteration.CONVERGED_NUMERICS)).run()
     for key in ("n_steps", "rejected_steps", "stiff_steps"):
         assert converged.diagnostics[key] == default.diagnostics[key], key
-    # Measured: one such step, its last relative correction 1.5e-8; the contact pressure 2e-5 of its time error
-    # from the default run's.
-    assert default.diagnostics["tolerance_stops"] == 0
-    assert converged.diagnostics["tolerance_stops"] >= 1
-    assert converged.diagnostics["tolerance_stop_correction"] < 1e-7
-    assert "met the default tolerances" in converged.diagnostics["validity_warnings"]
     assert np.allclose(converged.trajectory["time"], default.trajectory["time"], rtol=0, atol=1e-15)
+    assert default.diagnostics["tolerance_stops"] == 0
+    if cells == 16:
+        # Measured: one such step.
+        assert converged.diagnostics["tolerance_stops"] >= 1
+        assert "met the default tolerances" in converged.diagnostics["validity_warnings"]

@@ -89,27 +89,19 @@ def test_a_failing_scene_is_listed_and_exits_with_status_one(tmp_path, capsys, m
     assert (tmp_path / "iteration.csv").exists() and "## Criteria" in (tmp_path / "iteration.md").read_text()
 
 
-#: The quick grid's scene whose converged run halves a step the default run does not: a stiff step whose
-#: iteration cycles where the grains lose contact (its line search and the closure's kink), at t = 13.5 ms in the
-#: converged run and 17.7 ms in the default one.  From there the two runs go on from different times, and the
-#: contact pressure differs by where the nearest lattice position changes (1.5 Pa jumps), not by the iteration.
-DIFFERENT_TIME_STEPS = {"air P0=101325 dphi=-0.05"}
-
-
 @pytest.mark.slow
 def test_the_quick_grid_s_iteration_leaves_at_most_a_tenth_of_its_time_error(tmp_path, capsys):
-    """Every scene of the quick grid (47 at D/16, three runs each) meets the criteria, but the one whose runs
-    part in time (above), which fails on that and says so."""
+    """Every scene of the quick grid (47 at D/16, three runs each) meets every criterion, the same time steps
+    included (air P0=101325 dphi=-0.05 failed that one while a stiff step's fresh factors were capped at 8: its two
+    runs halved different steps; tests/numerics/test_time_error_share.py)."""
     code = main(["report", "iteration", "--quick", "--output-dir", str(tmp_path)])
     printed = capsys.readouterr().out
     rows = list(csv.DictReader((tmp_path / "iteration.csv").open()))
     failures = {r["scene"]: r["failed"] for r in rows if r["pass"] != "True"}
-    assert set(failures) == DIFFERENT_TIME_STEPS, failures
-    assert all("same_time_steps" in failed.split(",") for failed in failures.values())
-    assert code == 1 and f"{len(rows) - len(failures)}/{len(rows)} scenes pass" in printed
-    passing = [r for r in rows if r["pass"] == "True"]
-    # Measured: at most 2.2e-4 of the time error in the speed, 2.6e-4 in the penetration and 2.2e-2 in the
-    # contact pressure (beside the scene above); locally 0.025, 0.0092 and 0.87 (const air 1 atm loose).
+    assert failures == {}, failures
+    assert code == 0 and f"{len(rows)}/{len(rows)} scenes pass" in printed
+    # Measured: at most 7.4e-3 of the time error in the speed and 4.9e-3 in the penetration (air P0=101325
+    # dphi=-0.05), 2.2e-2 in the contact pressure (const C~1e-9 dense); locally 0.025, 0.0092 and 0.87.
     for column in ("speed_global", "penetration_global", "contact_pressure_global"):
-        values = [float(r[column]) for r in passing if r[column] != "nan"]
+        values = [float(r[column]) for r in rows if r[column] != "nan"]
         assert len(values) >= 40 and max(values) <= iteration.PROMISED_SHARE, column
