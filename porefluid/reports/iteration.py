@@ -54,8 +54,8 @@ HISTORIES = {"velocity": "speed", "penetration": "penetration", "contact_pressur
 TOLERANCES = {"velocity": SCHEMA["numerics"]["coupling_tolerance"].default,
               "penetration": SCHEMA["numerics"]["coupling_tolerance"].default,
               "contact_pressure": SCHEMA["numerics"]["closure_tolerance"].default}
-#: Bump when a criterion changes: kept verdicts of another version are judged again.
-CRITERIA_VERSION = 2
+#: Bump when a criterion, or what a verdict keeps, changes: kept verdicts of another version are judged again.
+CRITERIA_VERSION = 3
 
 #: What each criterion requires, and why (rendered into iteration.md).
 CRITERIA = {
@@ -118,6 +118,9 @@ class IterationOutcome(StabilityOutcome):
                "C": resolve(sc).numbers.compressibility_number, "n_steps": d.get("n_steps", 0),
                "iterations": d.get("coupling_evaluations", 0),
                "converged_iterations": d.get("converged_coupling_evaluations", 0),
+               "stiff_steps": d.get("stiff_steps", 0), "converged_stiff_steps": d.get("converged_stiff_steps", 0),
+               "halved_steps": d.get("rejected_steps", 0),
+               "converged_halved_steps": d.get("converged_rejected_steps", 0),
                "time_steps_differ_from_s": value.get("same_time_steps", math.nan)}
         for history, column in HISTORIES.items():
             row[f"{column}_global"] = value.get(f"{history}_global", math.nan)
@@ -154,7 +157,8 @@ def run_scene(scene: StabilityScene, progress=None) -> IterationOutcome:
     outcome.diagnostics = {key: default.diagnostics[key] for key in ("n_steps", "coupling_evaluations",
                                                                      "stiff_steps", "rejected_steps")}
     outcome.diagnostics.update(converged_coupling_evaluations=converged.diagnostics["coupling_evaluations"],
-                               converged_stiff_steps=converged.diagnostics["stiff_steps"])
+                               converged_stiff_steps=converged.diagnostics["stiff_steps"],
+                               converged_rejected_steps=converged.diagnostics["rejected_steps"])
     outcome.summary = dict(default.summary)
     time_points = converged.trajectory["time"]
     problems = []
@@ -162,8 +166,8 @@ def run_scene(scene: StabilityScene, progress=None) -> IterationOutcome:
     outcome.checks["same_time_steps"] = (math.isnan(differ), differ)
     if not math.isnan(differ):
         problems.append(f"the converged run's time steps differ from the default run's from t = {differ:.4g} s "
-                        f"(steps halved: {default.diagnostics['rejected_steps']} in the default run, "
-                        f"{converged.diagnostics['rejected_steps']} in the converged one)")
+                        f"(steps halved: {outcome.diagnostics['rejected_steps']} in the default run, "
+                        f"{outcome.diagnostics['converged_rejected_steps']} in the converged one)")
     for history in HISTORIES:
         if scene.constant_speed and history != "contact_pressure":
             continue  # (prescribed: no time error, and no iteration)
@@ -208,20 +212,21 @@ def iteration_report(cells_per_diameter: int = 16, scenes: list[StabilityScene] 
 # --------------------------------------------------------------------------- output
 TABLE_COLUMNS = ["scene", "C", "n_steps", "iterations", "converged_iterations", "time_steps_differ_from_s"] + [
     f"{column}_{kind}" for column in HISTORIES.values() for kind in ("global", "local")] + ["pass", "failed"]
-CSV_COLUMNS = ["scene", "sweep"] + TABLE_COLUMNS[1:] + ["wall_time_s", "reason"]
+CSV_COLUMNS = ["scene", "sweep"] + TABLE_COLUMNS[1:] + ["stiff_steps", "converged_stiff_steps", "halved_steps",
+                                                         "converged_halved_steps", "wall_time_s", "reason"]
 
 
 def summary_line(report: IterationReport) -> str:
     rows = report.rows()
 
-    def largest(column):
-        values = [r[column] for r in rows if not math.isnan(r[column])]
+    def largest(*columns):
+        values = [r[c] for r in rows for c in columns if not math.isnan(r[c])]
         return f"{max(values):.3g}" if values else "-"
 
     return (f"{report.n_passed}/{len(rows)} scenes pass (D/{report.cells_per_diameter} cells); largest share of "
             f"the time error: speed {largest('speed_global')}, penetration {largest('penetration_global')}, "
             f"contact pressure {largest('contact_pressure_global')} (promised: {PROMISED_SHARE:g}); largest "
-            f"local ratio {max(largest(f'{c}_local') for c in HISTORIES.values())}")
+            f"local ratio {largest(*(f'{c}_local' for c in HISTORIES.values()))}")
 
 
 def render_text(report: IterationReport) -> str:

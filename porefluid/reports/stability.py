@@ -706,7 +706,7 @@ def failure_lines(report: StabilityReport) -> list[str]:
 def failure_section(report: StabilityReport) -> list[str]:
     """The Markdown output's list of the scenes that fail, with why (none: nothing)."""
     failed = [o for o in report.outcomes if not o.passed]
-    return ["## Failures", ""] + [f"* {o.scene.label}: {o.reason}" for o in failed] + [""] if failed else []
+    return (["## Failures", ""] + [f"* {o.scene.label}: {o.reason}" for o in failed] + [""]) if failed else []
 
 
 def write_outputs(report: StabilityReport, directory: str | Path) -> dict[str, Path]:

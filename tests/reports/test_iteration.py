@@ -75,6 +75,18 @@ def test_iteration_verdicts_are_kept_apart_from_the_stability_report_s(tmp_path)
     assert [p.name.split("-")[0] for p in tmp_path.iterdir()] == ["iteration"]
 
 
+def test_the_summary_gives_the_largest_figures_by_value():
+    # (as text, "9e-05" sorts after "0.92": the summary once took the largest local ratio over the histories so)
+    scenes = stability.design(16)[:2]
+    checks = [{"contact_pressure_global": (True, 0.05), "contact_pressure_local": (True, 0.92)},
+              {"velocity_global": (True, 9e-6), "velocity_local": (True, 9e-5)}]
+    outcomes = [iteration.IterationOutcome(scene, checks={"completed": (True, 0.0), **c})
+                for scene, c in zip(scenes, checks)]
+    line = iteration.summary_line(iteration.IterationReport(outcomes, 16))
+    assert "speed 9e-06," in line and "contact pressure 0.05 " in line
+    assert line.endswith("largest local ratio 0.92")
+
+
 def test_a_failing_scene_is_listed_and_exits_with_status_one(tmp_path, capsys, monkeypatch):
     scene = stability.design(16)[0]
     failing = iteration.IterationOutcome(scene, checks={"completed": (True, 0.0),
