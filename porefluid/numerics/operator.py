@@ -103,7 +103,7 @@ class DarcyOperator:
         # a dropped QDLDL factor kept to be refilled by the next one (bounded memory, half the cost of a new one).
         self._factors: OrderedDict[float, Factor | LDLFactor] = OrderedDict()
         self._spare: LDLFactor | None = None
-        self._columns: dict[float, np.ndarray] = {}
+        self._columns: dict[float, tuple[np.ndarray, int]] = {}  # (buffer, rows filled)
         self.n_factorizations = 0
         self.factorization_weights: Counter = Counter()  # of them, how many at each storage weight c1/dt
         self.n_solves = 0
@@ -137,7 +137,7 @@ class DarcyOperator:
             self.n_factorizations += 1
             self.factorization_weights[storage_weight] += 1
             self._factors[storage_weight] = lu
-            self._columns[storage_weight] = np.empty((0, self.grid.n_cells))
+            self._columns[storage_weight] = np.empty((0, self.grid.n_cells)), 0
             logger.debug("factorised c M + K with c = %.6g 1/s (%d factors)", storage_weight, len(self._factors))
         else:
             self._factors.move_to_end(storage_weight)
@@ -148,19 +148,24 @@ class DarcyOperator:
 
         The contact disc always covers the surface cells from the axis out, so
         the closed cells are a prefix of ``top_cells`` and the responses are
-        computed once each, in order, and kept contiguous (rows of W^T).
+        computed once each, in order, and kept contiguous (rows of W^T), in a
+        buffer whose rows double when it fills: the contact grows a cell at a
+        time, and a copy of every stored row at each new one cost the saturated
+        contact's run about a hundred megabytes of copying.
         """
-        stored = self._columns[storage_weight]
-        if stored.shape[0] < count:
+        stored, filled = self._columns[storage_weight]
+        if filled < count:
+            if stored.shape[0] < count:
+                grown = np.empty((max(count, 2 * stored.shape[0]), self.grid.n_cells))
+                grown[:filled] = stored[:filled]
+                stored = grown
             unit = np.zeros(self.grid.n_cells)
-            rows = []
-            for i in range(stored.shape[0], count):
+            for i in range(filled, count):
                 unit[self.top_cells[i]] = 1.0
-                rows.append(lu.solve(unit))
+                stored[i] = lu.solve(unit)
                 unit[self.top_cells[i]] = 0.0
                 self.n_solves += 1
-            stored = np.vstack([stored, *rows])
-            self._columns[storage_weight] = stored
+            self._columns[storage_weight] = stored, count
         return stored[:count]
 
     def solve(self, rhs: np.ndarray, storage_weight: float, closed_fraction: np.ndarray) -> np.ndarray:

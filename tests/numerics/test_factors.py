@@ -82,6 +82,24 @@ def test_the_disc_operator_gives_one_solution_with_either_solver(grid, far_field
 
 
 @pytest.mark.parametrize("linear_solver", solvers())
+def test_a_growing_contact_solves_its_operator_with_each_response_computed_once(grid, linear_solver):
+    """The disc's contact grows a surface cell at a time (past its buffer's rows, which double) and shrinks: at every
+    radius the Woodbury solve satisfies that contact's operator, and each surface cell's response was one solve."""
+    operator = DarcyOperator(grid, MOBILITY, STORAGE, "wall", linear_solver)
+    rhs = np.random.default_rng(5).standard_normal(grid.n_cells)
+    radii = list(grid.r_faces[1:12]) + [grid.r_faces[3]]
+    for radius in radii:
+        closed = contact_closed_fraction(grid.r_faces, radius * (1 - 1e-9))
+        x = operator.solve(rhs, STORAGE_WEIGHT, closed)
+        np.testing.assert_allclose(operator.apply(x, STORAGE_WEIGHT, closed), rhs, rtol=0,
+                                   atol=1e-8 * np.abs(rhs).max())
+    count = int(np.count_nonzero(contact_closed_fraction(grid.r_faces, radii[-2] * (1 - 1e-9))))
+    stored, filled = operator._columns[STORAGE_WEIGHT]
+    assert filled == count and stored.shape[0] >= count
+    assert operator.n_solves == len(radii) + count  # one a right-hand side, one a surface cell's response
+
+
+@pytest.mark.parametrize("linear_solver", solvers())
 def test_the_disc_keeps_a_few_factors_and_refills_a_dropped_one(grid, linear_solver):
     """Past DISC_FACTORS_KEPT storage weights the least recently used factor (and its contact responses) goes; a
     dropped QDLDL factor becomes the next one, refilled in place; every factor solves its own operator, one asked
