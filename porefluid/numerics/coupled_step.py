@@ -210,10 +210,13 @@ class Source:
         if parts is None:
             # The active cells and their share of sheared bed depend on the geometry alone.
             volumes = problem.grid.cell_volumes
-            open_fraction = 1.0 - geometry.cover.cells.ravel() if problem.moving_sphere else np.ones_like(volumes)
-            idx = np.flatnonzero(geometry.zone > 0.0)
-            parts = (idx, volumes[idx] * open_fraction[idx],
-                     np.minimum(geometry.zone[idx] / np.maximum(open_fraction[idx], 1e-300), 1.0))
+            grid = problem.grid
+            # (the zone is a volume fraction, >= 0: its nonzero cells are those with zone > 0)
+            idx = geometry.nonzero_cells(geometry.zone.reshape(grid.n_z, grid.n_r), geometry.zone_origin)
+            open_fraction = (1.0 - geometry.cover.cells.ravel()[idx] if problem.moving_sphere
+                             else np.ones(len(idx)))
+            parts = (idx, volumes[idx] * open_fraction,
+                     np.minimum(geometry.zone[idx] / np.maximum(open_fraction, 1e-300), 1.0))
             geometry.derived["source"] = parts
         self.active, self.bed_volume, sheared_share = parts
         idx = self.active
@@ -316,9 +319,8 @@ def _surface(problem: DiscreteProblem, geometry: Geometry):
     """The cells the sphere's surface crosses (a few hundred of the grid's), their projected areas, kept."""
     surface = geometry.derived.get("surface")
     if surface is None:
-        projected = geometry.cover.projected.ravel()
-        cells = np.flatnonzero(projected)
-        projected = projected[cells]
+        cells = geometry.nonzero_cells(geometry.cover.projected, geometry.cover_origin)
+        projected = geometry.cover.projected.ravel()[cells]
         leading = np.maximum(projected, 0.0)
         if not leading.sum() > 0.0:
             # No contact: the pressure of the axis' top cell stands in for the contact pressure.

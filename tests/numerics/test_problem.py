@@ -129,3 +129,18 @@ def test_geometry_is_cached_on_a_fine_grid_of_positions(dense):
     g = dense.geometry(0.003)
     assert dense.geometry(0.003 + 1e-4 * dense._geometry_resolution) is g
     assert dense.geometry(0.003 + 2 * dense._geometry_resolution) is not g
+
+
+@pytest.mark.parametrize("preset", ["default", "paper"])
+def test_a_geometrys_blocks_hold_every_nonzero_cell_of_its_cover_and_zone(dense, paper, preset):
+    """The cover and the zone are zero outside the blocks they are computed on, so the cells found there are all of
+    them (what the source and the contact surface read), from the first contact to a sphere well under."""
+    problem = dense if preset == "default" else paper
+    n_z, n_r = problem.grid.n_z, problem.grid.n_r
+    for penetration in (1e-5, 0.5e-3, 3e-3, 0.6 * D, 1.4 * D):
+        geometry = problem.geometry(penetration)
+        zone = geometry.zone.reshape(n_z, n_r)
+        assert zone.min() >= 0.0
+        for values, origin in ((geometry.cover.projected, geometry.cover_origin), (zone, geometry.zone_origin)):
+            np.testing.assert_array_equal(geometry.nonzero_cells(values, origin), np.flatnonzero(values))
+        assert len(np.flatnonzero(zone)) > 0 and len(np.flatnonzero(geometry.cover.projected)) > 0
