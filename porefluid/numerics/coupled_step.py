@@ -212,7 +212,7 @@ class Source:
             volumes = problem.grid.cell_volumes
             grid = problem.grid
             # (the zone is a volume fraction, >= 0: its nonzero cells are those with zone > 0)
-            idx = geometry.nonzero_cells(geometry.zone.reshape(grid.n_z, grid.n_r), geometry.zone_origin)
+            idx = geometry.nonzero_cells(geometry.zone.reshape(grid.n_z, grid.n_r), geometry.zone_first_row)
             open_fraction = (1.0 - geometry.cover.cells.ravel()[idx] if problem.moving_sphere
                              else np.ones(len(idx)))
             parts = (idx, volumes[idx] * open_fraction,
@@ -319,7 +319,7 @@ def _surface(problem: DiscreteProblem, geometry: Geometry):
     """The cells the sphere's surface crosses (a few hundred of the grid's), their projected areas, kept."""
     surface = geometry.derived.get("surface")
     if surface is None:
-        cells = geometry.nonzero_cells(geometry.cover.projected, geometry.cover_origin)
+        cells = geometry.nonzero_cells(geometry.cover.projected, geometry.cover_first_row)
         projected = geometry.cover.projected.ravel()[cells]
         leading = np.maximum(projected, 0.0)
         if not leading.sum() > 0.0:
@@ -794,7 +794,9 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
             return c1 * u_trial - speed_old - dt * acc
 
         # What every trial state of the step shares: each operator's storage term and bed.
-        stored = [(ops.storage(m) * old / dt if weight else 0.0) + vapour_source for m in ops.members]
+        stored = [(ops.storage(m) * old / dt if weight else 0.0) for m in ops.members]
+        if vapour_before is not None:
+            stored = [s + vapour_source for s in stored]
         beds = [ops.bed_volume(m) for m in ops.members]
         last_packing = [None]
 

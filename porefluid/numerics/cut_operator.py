@@ -161,6 +161,8 @@ class CutOperator:
         self._ldl_nnz: int | None = None
         self._covers: OrderedDict[int, BodyCover] = OrderedDict()
         self._operators: OrderedDict[int, tuple] = OrderedDict()
+        #: Each operator's (storage diagonal, bed volume), read at every step of its lattice interval.
+        self._cell_parts: OrderedDict[tuple, tuple[np.ndarray, np.ndarray]] = OrderedDict()
         self._factors: OrderedDict[tuple, Factor] = OrderedDict()
         self._order: np.ndarray | None = None  # the fill-reducing ordering, from the first factor
         self._inverse: np.ndarray | None = None
@@ -216,13 +218,28 @@ class CutOperator:
                 self._operators.popitem(last=False)
         return cached
 
+    def _cell_parts_of(self, k: tuple) -> tuple[np.ndarray, np.ndarray]:
+        """(:meth:`storage_diagonal`, :meth:`bed_volume`) of operator k, made once while it is in use (read only)."""
+        cached = self._cell_parts.get(k)
+        if cached is None:
+            cell_open = self._open_parts(k)[3]
+            cached = ((self.storage * self.volumes * cell_open).ravel(), (self.volumes * cell_open).ravel())
+            for part in cached:
+                part.flags.writeable = False  # shared by every step that reads it
+            self._cell_parts[k] = cached
+            while len(self._cell_parts) > FACTOR_CACHE_SIZE:
+                self._cell_parts.popitem(last=False)
+        else:
+            self._cell_parts.move_to_end(k)
+        return cached
+
     def storage_diagonal(self, k: tuple) -> np.ndarray:
-        """M_k = chi (1 - phi0) x the open volume of each cell of operator k (r dr dz), flat."""
-        return (self.storage * self.volumes * self._open_parts(k)[3]).ravel()
+        """M_k = chi (1 - phi0) x the open volume of each cell of operator k (r dr dz), flat (read only)."""
+        return self._cell_parts_of(k)[0]
 
     def bed_volume(self, k: tuple) -> np.ndarray:
-        """The volume of bed of each cell of operator k (r dr dz, the sphere's part removed), flat."""
-        return (self.volumes * self._open_parts(k)[3]).ravel()
+        """The volume of bed of each cell of operator k (r dr dz, the sphere's part removed), flat (read only)."""
+        return self._cell_parts_of(k)[1]
 
     # ------------------------------------------------------------------ operator
     def _values(self, k: tuple, storage_weight: float, extra_diagonal) -> tuple[np.ndarray, np.ndarray]:

@@ -157,40 +157,38 @@ class DiscreteProblem:
                     sphere_part *= 1.0 - block.cells
             zone[j0:, :i1] = np.where(part < SNAP, 0.0, part)
         return Geometry(penetration=penetration, contact_radius=a, cover=cover, zone=zone.ravel(),
-                        cover_origin=(j_sphere, i_sphere), zone_origin=(j0, i1))
+                        cover_first_row=j_sphere, zone_first_row=j0)
 
 
 class Geometry:
     """The sphere at one penetration: its cover of the grid and the sheared zone's volume fraction per cell.
 
-    The cover is zero outside the rows from ``cover_origin[0]`` up and the columns below ``cover_origin[1]``,
-    the zone outside ``zone_origin``'s (the blocks :meth:`DiscreteProblem.geometry` computes them on), so their
-    nonzero cells are found there (:meth:`nonzero_cells`), not over the whole grid.
+    The cover is zero below row ``cover_first_row`` and the zone below ``zone_first_row`` (the blocks
+    :meth:`DiscreteProblem.geometry` computes them on reach down no further), so their nonzero cells are found
+    in the rows above (:meth:`nonzero_cells`), not over the whole grid.
     """
 
-    __slots__ = ("penetration", "contact_radius", "cover", "zone", "derived", "cover_origin", "zone_origin")
+    __slots__ = ("penetration", "contact_radius", "cover", "zone", "derived", "cover_first_row", "zone_first_row")
 
     def __init__(self, penetration: float, contact_radius: float, cover: BodyCover, zone: np.ndarray,
-                 cover_origin: tuple[int, int] = (0, -1), zone_origin: tuple[int, int] = (0, -1)):
+                 cover_first_row: int = 0, zone_first_row: int = 0):
         self.penetration = penetration
         self.contact_radius = contact_radius
         self.cover = cover
         self.zone = zone
-        #: (first row, columns) of the blocks outside which the cover and the zone are zero; -1: every column.
-        self.cover_origin, self.zone_origin = cover_origin, zone_origin
+        #: The first row (from the bottom) of the rows outside which the cover and the zone are zero.
+        self.cover_first_row, self.zone_first_row = cover_first_row, zone_first_row
         #: What the step computes from this geometry at every trial state (index sets, masks), kept with it.
         self.derived: dict = {}
 
     @staticmethod
-    def nonzero_cells(values: np.ndarray, origin: tuple[int, int]) -> np.ndarray:
-        """np.flatnonzero of a per-cell (n_z, n_r) array that is zero outside the block at ``origin``, increasing.
+    def nonzero_cells(values: np.ndarray, first_row: int) -> np.ndarray:
+        """np.flatnonzero of a per-cell (n_z, n_r) array that is zero below ``first_row``.
 
-        (A scan of the whole grid was a few per cent of a step: two scans a trial state.)
+        The rows from ``first_row`` up are contiguous, and a test against zero is a faster scan than
+        np.flatnonzero's of a float array: a fifth of its time on the sphere's surface, two thirds on the zone.
         """
-        first_row, columns = origin
-        n_r = values.shape[1]
-        rows, cols = np.nonzero(values[first_row:, :columns if columns >= 0 else n_r])
-        return (rows + first_row) * n_r + cols
+        return np.flatnonzero(values[first_row:].ravel() != 0.0) + first_row * values.shape[1]
 
 
 class _FaceGrid:

@@ -132,15 +132,17 @@ def test_geometry_is_cached_on_a_fine_grid_of_positions(dense):
 
 
 @pytest.mark.parametrize("preset", ["default", "paper"])
-def test_a_geometrys_blocks_hold_every_nonzero_cell_of_its_cover_and_zone(dense, paper, preset):
-    """The cover and the zone are zero outside the blocks they are computed on, so the cells found there are all of
-    them (what the source and the contact surface read), from the first contact to a sphere well under."""
+def test_a_geometrys_first_rows_hold_every_nonzero_cell_of_its_cover_and_zone(dense, paper, preset):
+    """The cover and the zone are zero below the blocks they are computed on, so the cells found in the rows above
+    are all of them (what the source and the contact surface read), from the first contact to a sphere well under."""
     problem = dense if preset == "default" else paper
     n_z, n_r = problem.grid.n_z, problem.grid.n_r
     for penetration in (1e-5, 0.5e-3, 3e-3, 0.6 * D, 1.4 * D):
         geometry = problem.geometry(penetration)
         zone = geometry.zone.reshape(n_z, n_r)
         assert zone.min() >= 0.0
-        for values, origin in ((geometry.cover.projected, geometry.cover_origin), (zone, geometry.zone_origin)):
-            np.testing.assert_array_equal(geometry.nonzero_cells(values, origin), np.flatnonzero(values))
+        for values, first_row in ((geometry.cover.projected, geometry.cover_first_row),
+                                  (zone, geometry.zone_first_row)):
+            assert first_row > 0  # (a block, not the whole grid)
+            np.testing.assert_array_equal(geometry.nonzero_cells(values, first_row), np.flatnonzero(values))
         assert len(np.flatnonzero(zone)) > 0 and len(np.flatnonzero(geometry.cover.projected)) > 0
