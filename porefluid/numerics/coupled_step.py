@@ -1142,12 +1142,16 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
     else:
         memory.steps_since_stiff += 1
     iterations, passes, vapour = 0, 1, None
+    none_below = False  # whether the step ended with no cell held and none below the bound (nothing to clip)
     while True:
         ops, u, fields, pass_iterations, state = outcome
         iterations += pass_iterations
         pen = (pen_old + dt * u) / c1
         pressure = sum(w * f for w, f in zip(ops.weights(pen), fields))
-        if not pinning or (pinned is None and not np.any(pressure < lowest)):
+        if not pinning:
+            break
+        if pinned is None and not np.any(pressure < lowest):
+            none_below = True
             break  # (no cell held, and none below the bound: none can join, the step's set is settled)
         bed = state["bed"]
         # A cell within the iteration's tolerance of the bound is degenerate (held or free, the fields differ
@@ -1190,7 +1194,9 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
         problem.cut.drop_factors(before_tag=memory.closure_tag)
     if vapour is not None and not vapour.any():
         vapour = None  # all condensed: theta^{n+1} = 0 (backward Euler needs no older vapour)
-    if pinning:
+    if none_below:
+        cavitating = 0
+    elif pinning:
         # Held cells, and any bed cell a pass that did not settle left below the bound; the cells inside
         # the sphere are clipped too (their field is only an extension of the bed's) but do not cavitate.
         below = np.count_nonzero(pressure[state["bed"]] < lowest[state["bed"]])
