@@ -561,6 +561,27 @@ def largest_on_bed(values: np.ndarray, bed: np.ndarray) -> float:
     return float(np.max(magnitude[bed], initial=0.0))
 
 
+def backtracking_step(evaluate_at, norm_of, state_norm: float, halvings: int = LINE_SEARCH_HALVINGS):
+    """(length, state) of the first of the steps 1, 1/2, 1/4, ... (``halvings`` of them) whose state lowers the
+    residual's norm below ``state_norm`` (Armijo's test, with a slope of 1e-4), or where none does, the last one
+    tried: the state returned is always the one evaluated at the length returned.
+
+    ``evaluate_at(length)`` evaluates the state a step of that length reaches; ``norm_of(state)`` its residual's
+    norm.  (The step was once halved after its trial instead of before: where no trial lowered the residual, the
+    fields moved by half the step their residual and source had been evaluated at, and the next correction solved
+    for another point's residual, in cornstarch's cavitating steps and the stability report's stiff gas scenes.)
+    """
+    length = 1.0
+    for halving in range(halvings):
+        if halving:
+            length *= 0.5
+        trial = evaluate_at(length)
+        trial_norm = norm_of(trial)
+        if trial_norm <= state_norm * (1.0 - 1e-4 * length) or trial_norm == 0.0:
+            break
+    return length, trial
+
+
 def remaining_error(change: float, previous: float) -> float:
     """The distance still to go to a fixed point after a change of this size, from the last contraction.
 
@@ -981,12 +1002,9 @@ def coupled_step(problem: DiscreteProblem, penetration: float, speed: float, acc
                     u, fields = mixed
                     state = trial
                 else:
-                    for _ in range(LINE_SEARCH_HALVINGS):
-                        trial = evaluate(u + length * step_u, [f + length * d for f, d in zip(fields, steps)])
-                        trial_norm = norm_of(trial)
-                        if trial_norm <= state_norm * (1.0 - 1e-4 * length) or trial_norm == 0.0:
-                            break
-                        length *= 0.5
+                    length, trial = backtracking_step(
+                        lambda h: evaluate(u + h * step_u, [f + h * d for f, d in zip(fields, steps)]), norm_of,
+                        state_norm)
                     u += length * step_u
                     fields = [f + length * d for f, d in zip(fields, steps)]
                     state = trial

@@ -10,7 +10,9 @@ from porefluid.numerics.coupled_step import (
     ConvergenceError,
     History,
     SimulationError,
+    LINE_SEARCH_HALVINGS,
     SolverMemory,
+    backtracking_step,
     check_finite,
     contact_state,
     coupled_step,
@@ -130,3 +132,26 @@ def test_non_finite_results_are_refused(default):
     step.solution.pressure[0] = np.nan
     with pytest.raises(SimulationError, match="non-finite pressure or speed at t = 4e-06 s"):
         check_finite(step, "dense", 0.0, 4e-6)
+
+
+def test_the_line_search_returns_the_state_it_evaluated_at_the_step_it_takes():
+    """The first step of 1, 1/2, ... that lowers the residual (Armijo's test); where none does, the last one tried,
+    with the state evaluated there (it once returned half that step with the last trial's state)."""
+    def search(norm_at):
+        tried = []
+
+        def evaluate_at(length):
+            tried.append(length)
+            return {"length": length, "norm": norm_at(length)}
+
+        length, state = backtracking_step(evaluate_at, lambda state: state["norm"], 1.0)
+        assert state["length"] == length == tried[-1]
+        return length, tried
+
+    assert search(lambda h: 0.5) == (1.0, [1.0])
+    # lowered only from a quarter on; a half lowers it by less than Armijo's 1e-4 x length asks
+    assert search(lambda h: 1.0 - 1e-5 if h > 0.25 else 0.9) == (0.25, [1.0, 0.5, 0.25])
+    smallest = 0.5 ** (LINE_SEARCH_HALVINGS - 1)
+    length, tried = search(lambda h: 2.0)  # never lowered: the last step tried, and no more than the halvings
+    assert length == smallest and len(tried) == LINE_SEARCH_HALVINGS
+    assert search(lambda h: 0.0 if h < 0.1 else 3.0)[0] == 0.0625  # a zero residual is always taken
