@@ -209,8 +209,8 @@ class Source:
         parts = geometry.derived.get("source")
         if parts is None:
             # The active cells and their share of sheared bed depend on the geometry alone.
-            volumes = problem.grid.cell_volumes
             grid = problem.grid
+            volumes = grid.cell_volumes
             # (the zone is a volume fraction, >= 0: its nonzero cells are those with zone > 0)
             idx = geometry.nonzero_cells(geometry.zone.reshape(grid.n_z, grid.n_r), geometry.zone_first_row)
             open_fraction = (1.0 - geometry.cover.cells.ravel()[idx] if problem.moving_sphere

@@ -7,10 +7,10 @@ import pytest
 
 from porefluid.numerics import Simulation
 from porefluid.numerics.coupled_step import (
+    LINE_SEARCH_HALVINGS,
     ConvergenceError,
     History,
     SimulationError,
-    LINE_SEARCH_HALVINGS,
     SolverMemory,
     backtracking_step,
     check_finite,
