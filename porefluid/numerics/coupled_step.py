@@ -221,8 +221,11 @@ class Source:
         self.active, self.bed_volume, sheared_share = parts
         idx = self.active
         a = geometry.contact_radius
+        # The sheared grains' shear rate, N |U| / a, uniform over the zone.
         rate = problem.shape_factor * abs(speed) / a if a > 0.0 else 0.0
-        # gammadot averaged over each cell's bed: N |U| / a x (sheared volume / bed volume).
+        self.zone_shear_rate = rate
+        # gammadot averaged over each cell's bed (sheared volume / bed volume of it at the zone's rate): what
+        # the cell's mean packing relaxes at.
         self.shear_rate = rate * sheared_share
         self.speed = speed
         self.alpha = model.dilatancy_constant
@@ -232,7 +235,12 @@ class Source:
         self.viscosity = medium.viscosity
         self.packing_excess = medium.packing_excess
         # The least stress sheared grains carry, collisional and viscous: rho_p d^2 gammadot^2 + eta gammadot.
-        self.collisional_stress = (problem.collisional_density * self.shear_rate + medium.viscosity) * self.shear_rate
+        # It and I_v (phi_eq) are the sheared grains' own, at the zone's rate, also in a cell the zone's edge
+        # cuts: at that cell's mean rate (a rate no grain in it shears at) the least stress fell to eta gammadot
+        # of a sliver, 3e-6 Pa, so where its grains lose contact phi_eq jumped over 1e-8 of the pressure, a
+        # kink no iteration resolves (the stability report's air P0=101325 dphi=-0.05 at D/16 halved a step
+        # on one of 21 round-off perturbations of its speed; powder50_air took 908 stiff steps for it).
+        self.collisional_stress = (problem.collisional_density * rate + medium.viscosity) * rate
         # The total stress on the sheared grains: their weight and the sphere's bearing stress (the grains of
         # the failure zone carry the sphere's load; without it a loose bed took the load again as soon as the
         # sphere slowed, and the sphere came to rest at 2.5 D).
@@ -271,7 +279,8 @@ class Source:
         if self.closure:
             stress, stress_slope = grain_stress(self.problem.geostatic_stress[idx] + self.sphere_load - pressure_active,
                                                 self.collisional_stress)
-            phi_eq, phi_eq_slope = equilibrium_packing_and_slope(self.phi_c, self.viscosity, self.shear_rate, stress)
+            phi_eq, phi_eq_slope = equilibrium_packing_and_slope(self.phi_c, self.viscosity, self.zone_shear_rate,
+                                                                 stress)
         else:
             phi_eq = self.phi_c
         x = self._guess

@@ -90,6 +90,31 @@ def test_the_packing_dilates_where_the_grains_are_sheared(default):
     np.testing.assert_array_equal(log_phi[~zone], initial)
 
 
+def test_a_cell_the_zones_edge_cuts_relaxes_towards_the_sheared_grains_equilibrium(default):
+    """phi_eq(I_v) and the least stress s are the sheared grains' (the zone's shear rate) in every cell of the zone,
+    however little of it the zone covers; only the rate of the cell's mean packing scales with its sheared share.
+    At the cell's mean rate (as before), a sliver of sheared bed had s ~ eta gammadot f and phi_eq far lower (here
+    up to 35 % lower, at sigma' = 0)."""
+    from porefluid.numerics.coupled_step import Source
+    from porefluid.physics.dilatancy import equilibrium_packing, grain_stress
+
+    dt, speed, coefficients = 4e-6, 2.0, bdf_coefficients(2, 1.0)
+    geometry = default.geometry(1e-3)
+    source = Source(default, geometry, speed, dt, coefficients, start(default))
+    share = source.shear_rate / source.zone_shear_rate
+    assert share.min() < 0.05 and share.max() == 1.0  # the zone's edge cuts cells
+    # Every cell at the centre of the contact-loss transition, sigma' = 0 (its grains carry s (1 + ln 2)).
+    rate, _, _, log_packing = source.evaluate_active(default.geostatic_stress[source.active] + source.sphere_load)
+    # The discrete law is the rate -alpha gammadot_cell (phi - phi_eq) of the cell's mean packing, exactly.
+    relaxed_to = np.exp(log_packing) + rate / (default.model.dilatancy_constant * source.shear_rate)
+    least_stress = (default.collisional_density * source.zone_shear_rate + default.scene.medium.viscosity) \
+        * source.zone_shear_rate
+    expected = equilibrium_packing(default.scene.medium.critical_packing_fraction, default.scene.medium.viscosity,
+                                   source.zone_shear_rate, grain_stress(0.0, least_stress)[0])
+    judged = share >= 1e-3  # (below, the packing's own tolerance, 1e-14 in ln(phi), over k = dt alpha gammadot)
+    assert 0.5 < expected < 0.55
+    np.testing.assert_allclose(relaxed_to[judged], expected, rtol=1e-8)
+
 def test_prescribed_motion_keeps_the_speed(default):
     prescribed = problem_of("impactor.motion=constant_speed")
     step = coupled_step(prescribed, 1e-3, V, 0.0, None, 1e-5, bdf_coefficients(2, None), start(prescribed),
