@@ -178,9 +178,11 @@ def test_the_stiff_mode_refactorises_rarely(loose_run):
     # slowed (commit d377d05): 1.15 and 10.0, almost every step refreshing later in its iteration.  Anderson
     # mixing taken unconditionally in the stiff mode (0.40 factorisations a step) stalled in the 300 ms loose
     # run (coupled_step); taken as a proposal the residual must accept, it is on: measured 2026-12-21, 896
-    # factorisations in 771 steps and 5.2 iterations a step (6.4 without it).
+    # factorisations in 771 steps and 5.2 iterations a step (6.4 without it).  With the closure's least stress at the
+    # zone's rate in the cells its edge cuts (whose contact-loss kinks the iteration could not resolve): 794 and 2.7
+    # (3.0 without the mixing), measured 2026-12-24.
     assert d["n_factorizations"] < 1.2 * d["n_steps"]
-    assert d["coupling_evaluations"] < 6.0 * d["n_steps"]
+    assert d["coupling_evaluations"] < 4.0 * d["n_steps"]
     assert d["closure_refreshes"] <= d["n_factorizations"]
 
 
@@ -191,8 +193,10 @@ def test_the_stiff_mode_mixing_saves_iterations_at_the_same_result(loose_run):
     with pytest.MonkeyPatch.context() as patch:
         patch.setattr(cs, "STIFF_MIXING", False)
         plain = run("loose_water.toml", LOOSE)
-    # Measured 2026-12-21: 3 982 iterations against 4 934, 4 902 solves against 5 856; the summaries 3e-9 apart.
-    assert_cheaper_at_the_same_result(loose_run, plain, 0.9)
+    # Measured 2026-12-24 (the closure's least stress at the zone's rate in the cells its edge cuts): 2 081 iterations
+    # against 2 295, 2 923 solves against 3 154; the summaries 2e-8 apart.  (Before it, 3 982 against 4 934: the
+    # mixing saved more of the iterations its cells' kinks cost.)
+    assert_cheaper_at_the_same_result(loose_run, plain, 0.95)
 
 
 @pytest.mark.slow

@@ -310,11 +310,12 @@ def test_liquid_cavitation_is_clipped_at_the_vapour_pressure():
 
 @pytest.mark.slow
 def test_a_cavitating_run_converges_in_time():
-    """cornstarch (0.5 mm cells) at dt, dt/2, dt/4: the bound held inside the implicit step converges in time.
+    """cornstarch (0.5 mm cells) at dt, dt/2, dt/4: the bound held inside the implicit step is the same at any step.
 
-    Measured: max deceleration 4105.70, 4106.01, 4106.11 m/s^2, max penetration 0.2057 mm to 2e-7 of itself,
-    17 cavitating cells at every step size (the coupling tolerance's level).  The clip of each step's converged
-    field, before, gave 4018, 3952, 3903 m/s^2 (3 % apart, observed order 0.44) and 4018 to 3903 cells.
+    Measured 2026-12-24: max deceleration 3323.1, 3323.7, 3324.3 m/s^2 (within 3e-4, not falling with the step)
+    and 50 cavitating cells at every step size; with the model of 2026-12-20, 4105.70, 4106.01, 4106.11 and 17.
+    The clip of each step's converged field, before, gave 4018, 3952, 3903 m/s^2 (3 % apart, observed order 0.44)
+    and 4018 to 3903 cells.
     """
     decelerations, penetrations, cells, largest_step = [], [], [], None
     for fraction in (1, 2, 4):

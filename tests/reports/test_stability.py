@@ -123,13 +123,14 @@ def test_design_spans_the_asked_ranges():
 
 #: The scenes of the quick grid (D/16) whose probe or contact pressure reverses three times in a row or more,
 #: and whose run at half the time step reproduces the wiggle (``refined_difference`` below
-#: ``TIME_REFINEMENT_RATIO``): the loose beds' pore pressure is a non-smooth function of the penetration while
-#: the contact spans a few cells, the same at any step; the dense bed pushed at 300 m/s has a kink each time a
-#: cell joins or leaves its cavity.  Measured: 0.026, 0.028 and 0.16.  With the half ball of radius 2.08 a as
-#: the sheared zone (until the failure-zone kernel) the Delta phi = -0.05 scene and the slow coarse dense one
-#: had runs of reversals too (0.28 and 0.069, the latter's contact pressure kinking as its edge crossed cells);
-#: with the failure zone they have none.
-WIGGLING_SCENES = ("dphi=-0.02", "dphi=+0", "const V=300 dense")
+#: ``TIME_REFINEMENT_RATIO``): the dense bed pushed at 300 m/s has a kink each time a cell joins or leaves its
+#: cavity.  Measured: 0.16.  With the half ball of radius 2.08 a as the sheared zone (until the failure-zone
+#: kernel) the Delta phi = -0.05 scene and the slow coarse dense one had runs of reversals too (0.28 and 0.069,
+#: the latter's contact pressure kinking as its edge crossed cells); with the failure zone they have none.  Until
+#: the closure took the least stress and I_v of a cell the zone's edge cuts at the zone's shear rate (not at the
+#: cell's mean rate), the loose beds Delta phi = -0.02 and +0 had runs of reversals too (0.026 and 0.028, the
+#: same at half the step); since, they have none.
+WIGGLING_SCENES = ("const V=300 dense",)
 
 
 @pytest.mark.slow
