@@ -239,7 +239,7 @@ class Source:
         # cuts: at that cell's mean rate (a rate no grain in it shears at) the least stress fell to eta gammadot
         # of a sliver, 3e-6 Pa, so where its grains lose contact phi_eq jumped over 1e-8 of the pressure, a
         # kink no iteration resolves (the stability report's air P0=101325 dphi=-0.05 at D/16 halved a step
-        # on one of 21 round-off perturbations of its speed; powder50_air took 908 stiff steps for it).
+        # on one of 21 round-off perturbations of its speed; powder50_air took 908 stiff steps, now none).
         self.collisional_stress = (problem.collisional_density * rate + medium.viscosity) * rate
         # The total stress on the sheared grains: their weight and the sphere's bearing stress (the grains of
         # the failure zone carry the sphere's load; without it a loose bed took the load again as soon as the

@@ -115,6 +115,7 @@ def test_a_cell_the_zones_edge_cuts_relaxes_towards_the_sheared_grains_equilibri
     assert 0.5 < expected < 0.55
     np.testing.assert_allclose(relaxed_to[judged], expected, rtol=1e-8)
 
+
 def test_prescribed_motion_keeps_the_speed(default):
     prescribed = problem_of("impactor.motion=constant_speed")
     step = coupled_step(prescribed, 1e-3, V, 0.0, None, 1e-5, bdf_coefficients(2, None), start(prescribed),

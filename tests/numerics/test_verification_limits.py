@@ -313,7 +313,7 @@ def test_a_cavitating_run_converges_in_time():
     """cornstarch (0.5 mm cells) at dt, dt/2, dt/4: the bound held inside the implicit step is the same at any step.
 
     Measured 2026-12-24: max deceleration 3323.1, 3323.7, 3324.3 m/s^2 (within 3e-4, not falling with the step)
-    and 50 cavitating cells at every step size; with the model of 2026-12-20, 4105.70, 4106.01, 4106.11 and 17.
+    and 50 cavitating cells at every step size; with an earlier model, 4105.70, 4106.01, 4106.11 and 17.
     The clip of each step's converged field, before, gave 4018, 3952, 3903 m/s^2 (3 % apart, observed order 0.44)
     and 4018 to 3903 cells.
     """
