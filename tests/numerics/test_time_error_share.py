@@ -35,8 +35,8 @@ COARSE = ["numerics.cell_size=0.0015", "numerics.growth_factor=1.2", "output.sna
 #:   pressure 2 local time errors off; a stop is now judged on the larger of the last two measured contractions.
 #:   (Since the closure takes the least stress and I_v of a cell the zone's edge cuts at the zone's shear rate, no
 #:   scene of the grid needs that rule: judged on one contraction, a scratch patch, every scene passes at D/16 and
-#:   D/32, the largest local ratio 0.57 and 0.86; this case and d=500um below hold the rule's margin, no longer
-#:   its need.)
+#:   D/32, the largest local ratio 0.57 and 0.86; this case holds the rule's margin, no longer its need, and
+#:   d=500um below, bounded at 0.8 where the rule gives 0.67, tells the two apart.)
 #: * air P0=101325 dphi=-0.05 (D/16): with a stiff step's fresh factors capped at 8, a stiff step's iteration
 #:   cycled on its stale factor to its 60 iterations and was halved, in the converged run at t = 13.5 ms and in the
 #:   default one at 17.7 ms: the two runs parted in time (0.15 of the largest time error in the contact pressure,
@@ -80,8 +80,8 @@ def test_a_first_iteration_stop_is_judged_on_the_larger_of_two_contractions():
     """The stability report's d=500um at D/32: five first-iteration stops in a row, judged on one step's
     contraction, left the contact pressure 1.12 local time errors off (its error alternating in sign and growing
     1.5-2 times a step); judged on the larger of the last two measured contractions, 0.19.  Since the closure takes
-    the least stress and I_v of a cell the zone's edge cuts at the zone's rate, 0.67 (and 0.86 judged on one
-    contraction, a scratch patch: below the criterion, so this scene no longer tells the two rules apart)."""
+    the least stress and I_v of a cell the zone's edge cuts at the zone's rate, 0.67, and 0.86 judged on one
+    contraction (a scratch patch): below the report's criterion, 1, but above this test's bound."""
     outcome = iteration.run_scene(next(s for s in design(32) if s.label == "d=500um"))
     assert outcome.passed, outcome.reason
     assert outcome.checks["contact_pressure_local"][1] < 0.8
