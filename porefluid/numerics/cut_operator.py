@@ -49,8 +49,15 @@ logger = logging.getLogger(__name__)
 
 #: Conductance (and storage) left to a face (cell) the sphere covers, relative to its own.
 LEAK = 1e-9
-#: Factors kept (the two lattice positions of the current interval, times a few storage weights).
-FACTOR_CACHE_SIZE = 8
+#: Factors kept, the least recently used dropped: the two lattice positions of the current interval at the
+#: step's storage weight and at the halved step's (a rejected step goes there and comes back; the start-up ramp
+#: only climbs).  A dropped factor made again is the same factor (the same ordering of the same pattern), so the
+#: results never depend on this, only the cost: every shipped scenario and the stability report's quick grid
+#: make as many factorisations as with 8 kept, and ``dense_water`` caches 20.2 MiB of factors, 5 of its 31 with
+#: a new ordering, against 32.8 MiB and 9 (measured, 2026-12-24).
+FACTOR_CACHE_SIZE = 4
+#: Per-operator arrays kept (covers, open fractions, storage, CSR products): small beside a factor.
+OPERATOR_CACHE_SIZE = 8
 #: An operator off the lattice (a first contact) that differs from its nearest lattice position in at most this
 #: many cells is solved through that position's factor and a correction of that rank, not factorised.  A column
 #: of the correction costs a solve, made once per lattice factor and cell; a factorisation costs 11 solves (a
@@ -199,7 +206,7 @@ class CutOperator:
             kind, value = member
             cover = self.cover(value * self.lattice_spacing if kind == "lattice" else value)
             self._covers[member] = cover
-            while len(self._covers) > FACTOR_CACHE_SIZE:
+            while len(self._covers) > OPERATOR_CACHE_SIZE:
                 self._covers.popitem(last=False)
         return cover
 
@@ -214,7 +221,7 @@ class CutOperator:
 
             cached = (opening(c.radial[:, 1:-1]), opening(c.axial[1:-1, :]), opening(c.axial[-1]), opening(c.cells))
             self._operators[k] = cached
-            while len(self._operators) > FACTOR_CACHE_SIZE:
+            while len(self._operators) > OPERATOR_CACHE_SIZE:
                 self._operators.popitem(last=False)
         return cached
 
@@ -227,7 +234,7 @@ class CutOperator:
             for part in cached:
                 part.flags.writeable = False  # shared by every step that reads it
             self._cell_parts[k] = cached
-            while len(self._cell_parts) > FACTOR_CACHE_SIZE:
+            while len(self._cell_parts) > OPERATOR_CACHE_SIZE:
                 self._cell_parts.popitem(last=False)
         else:
             self._cell_parts.move_to_end(k)
@@ -273,7 +280,7 @@ class CutOperator:
             # The operator is symmetric: the CSC matrix's transpose is its CSR form, without a copy.
             system = self.matrix(k, storage_weight).T
             self._systems[key] = system
-            while len(self._systems) > FACTOR_CACHE_SIZE:
+            while len(self._systems) > OPERATOR_CACHE_SIZE:
                 self._systems.popitem(last=False)
         else:
             self._systems.move_to_end(key)

@@ -27,9 +27,11 @@ from .grid import AxisymmetricGrid, fipy
 
 logger = logging.getLogger(__name__)
 
-#: Factors (and their contact responses) the disc keeps: a rung of the step ladder needs two (its first,
-#: doubling step's BDF2 weight and its steady one), and the run never steps back below the last rung but one.
-DISC_FACTORS_KEPT = 4
+#: Factors (and their contact responses) the disc keeps: a rung of the step ladder needs one (its steps share
+#: the constant step's BDF2 weight, :data:`porefluid.numerics.coupled_step.SHARED_STEP_FACTORS`), and a rejected
+#: step goes down one rung and comes back.  The paper preset makes the same 8 factorisations as with 4 kept, one
+#: of them new where 4 were (measured, 2026-12-24).
+DISC_FACTORS_KEPT = 2
 
 
 def contact_closed_fraction(r_faces: np.ndarray, contact_radius: float) -> np.ndarray:

@@ -206,6 +206,22 @@ def test_outdated_closure_factors_are_dropped_and_the_cache_is_bounded(dense_cut
     assert dense_cut.peak_factor_bytes >= dense_cut.factor_bytes
 
 
+def test_the_factors_kept_are_the_intervals_two_positions_at_a_step_and_at_its_half(grid):
+    """A rejected step halves the step and comes back: the two lattice positions of the interval at both storage
+    weights are the factors a run asks for again, and all four stay (a fifth, the next interval's, drops the
+    least recently used).  With three kept, coming back would factorise twice more."""
+    cut = make(grid)
+    weight = 3e5
+    first, second = cut.member(4), cut.member(5)
+    for w in (weight, 2.0 * weight, weight):  # the step, its half (twice the storage weight), the step again
+        for member in (first, second):
+            cut.factor(member, w)
+    assert cut.n_factorizations == 4
+    assert all(cut.has_factor(m, w) for m in (first, second) for w in (weight, 2.0 * weight))
+    cut.factor(cut.member(6), weight)
+    assert len(cut._factors) == FACTOR_CACHE_SIZE and not cut.has_factor(first, 2.0 * weight)
+
+
 def make_with(grid, linear_solver):
     return CutOperator(grid, MOBILITY, STORAGE, "wall",
                        lambda delta: sphere_cover(grid.r_faces, grid.z_faces, D, delta), 0.00075, linear_solver)

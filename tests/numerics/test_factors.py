@@ -121,6 +121,18 @@ def test_the_disc_keeps_a_few_factors_and_refills_a_dropped_one(grid, linear_sol
         assert made[DISC_FACTORS_KEPT] is made[0] and made[DISC_FACTORS_KEPT + 1] is made[1]
 
 
+def test_the_disc_keeps_the_rung_a_rejected_step_returns_to(grid):
+    """The step ladder climbs (each rung twice the step, half the storage weight); a rejected step at the top
+    rung halves the step, the rung below's weight, and comes back: neither is factorised again."""
+    operator = DarcyOperator(grid, MOBILITY, STORAGE, "wall")
+    rhs = np.random.default_rng(12).standard_normal(grid.n_cells)
+    closed = contact_closed_fraction(grid.r_faces, 0.004)
+    rungs = [STORAGE_WEIGHT * 2 ** k for k in (3, 2, 1, 0)]
+    for weight in rungs + [rungs[-2], rungs[-1]]:
+        operator.solve(rhs, weight, closed)
+    assert operator.n_factorizations == len(rungs)
+
+
 def test_a_spare_of_another_pattern_is_not_refilled():
     """A spare QDLDL factor is refilled only by a matrix of its own pattern: another one gets a new factor."""
     pytest.importorskip("qdldl")

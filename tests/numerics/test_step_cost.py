@@ -12,6 +12,8 @@ import pytest
 
 from porefluid.numerics import Simulation
 from porefluid.numerics import coupled_step as cs
+from porefluid.numerics import cut_operator
+from porefluid.reports import iteration
 from porefluid.scenario import load_scenario
 from tests.paths import SCENARIOS
 
@@ -278,3 +280,21 @@ def test_a_step_size_takes_one_set_of_factors_at_the_same_result():
     assert o["n_ramp_factorizations"] - s["n_ramp_factorizations"] == 6
     assert o["n_factorizations"] - s["n_factorizations"] == 6
     assert_same_summary(shared, own, rtol=1e-6)
+
+
+def test_a_run_with_rejected_steps_makes_no_factorisation_more_than_one_that_keeps_every_factor():
+    """numerics.cut_operator.FACTOR_CACHE_SIZE drops no factor the run asks for again.  Held to 3 chord iterations
+    at converged tolerances, dense_water on 1.5 mm cells rejects and halves 4 steps; it makes its 13
+    factorisations, as many as with every factor kept, and the same steps to the last bit (a factor made again
+    is the same factor).  With one factor kept: 20."""
+    coarse = QUIET + ["numerics.cell_size=0.0015", "numerics.growth_factor=1.2"]
+    scenario = load_scenario(SCENARIOS / "dense_water.toml", coarse)
+    scenario = scenario.with_values(numerics=dict(iteration.CONVERGED_NUMERICS, max_closure_iterations=3))
+    kept = Simulation(scenario).run()
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(cut_operator, "FACTOR_CACHE_SIZE", 10 ** 6)
+        every = Simulation(scenario).run()
+    assert kept.diagnostics["rejected_steps"] == 4
+    assert kept.diagnostics["n_factorizations"] == every.diagnostics["n_factorizations"]
+    for name in ("time", "penetration", "velocity"):
+        np.testing.assert_array_equal(kept.trajectory[name], every.trajectory[name])
