@@ -117,7 +117,8 @@ def test_the_disc_keeps_a_few_factors_and_refills_a_dropped_one(grid, linear_sol
     assert operator.n_factorizations == len(weights)  # the first weight was dropped, so it is made again
     assert list(operator._factors) == weights[-DISC_FACTORS_KEPT:]
     if linear_solver == "qdldl":
-        # The fifth factor is the first one's object, refilled (no new ordering); the sixth the second's.
+        # The first factor made past DISC_FACTORS_KEPT is the first one's object, refilled (no new ordering); the
+        # next the second's.
         assert made[DISC_FACTORS_KEPT] is made[0] and made[DISC_FACTORS_KEPT + 1] is made[1]
 
 
