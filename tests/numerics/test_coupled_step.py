@@ -20,9 +20,9 @@ from porefluid.numerics.coupled_step import (
 from porefluid.numerics.problem import DiscreteProblem
 from porefluid.numerics.timestepping import bdf_coefficients
 from porefluid.scenario import load_scenario, resolve
+from tests.numerics.coarse_scenes import COARSE
 from tests.paths import SCENARIOS
 
-COARSE = ["numerics.cell_size=0.0015", "numerics.growth_factor=1.2", "output.snapshots=0", "output.probes=[]"]
 V = 2.35
 
 

@@ -15,6 +15,7 @@ from porefluid.numerics import coupled_step as cs
 from porefluid.numerics import cut_operator
 from porefluid.reports import iteration
 from porefluid.scenario import load_scenario
+from tests.numerics.coarse_scenes import COARSE
 from tests.paths import SCENARIOS
 
 QUIET = ["output.snapshots=0", "output.probes=[]"]
@@ -287,8 +288,7 @@ def test_a_run_with_rejected_steps_makes_no_factorisation_more_than_one_that_kee
     at converged tolerances, dense_water on 1.5 mm cells rejects and halves 4 steps; it makes its 13
     factorisations, as many as with every factor kept, and the same steps to the last bit (a factor made again
     is the same factor).  With one factor kept: 20."""
-    coarse = QUIET + ["numerics.cell_size=0.0015", "numerics.growth_factor=1.2"]
-    scenario = load_scenario(SCENARIOS / "dense_water.toml", coarse)
+    scenario = load_scenario(SCENARIOS / "dense_water.toml", COARSE)
     scenario = scenario.with_values(numerics=dict(iteration.CONVERGED_NUMERICS, max_closure_iterations=3))
     kept = Simulation(scenario).run()
     with pytest.MonkeyPatch.context() as patch:

@@ -13,10 +13,9 @@ from porefluid.numerics import Simulation
 from porefluid.reports import iteration
 from porefluid.reports.stability import design
 from porefluid.scenario import load_scenario
+from tests.numerics.coarse_scenes import COARSE
 from tests.paths import SCENARIOS
 
-#: The dense scene on a coarse grid (a few seconds a run).
-COARSE = ["numerics.cell_size=0.0015", "numerics.growth_factor=1.2", "output.snapshots=0", "output.probes=[]"]
 
 #: (cells per diameter, scene): where the estimate was wrong, and why (each fails on the commit before its fix).
 #: * dphi=+0 (D/32): the first contact's mode (its operator moves with the sphere, so the extrapolation of its
